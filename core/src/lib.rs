@@ -1,0 +1,14 @@
+//! swoop-core: the pure domain of swoop — the FPV250's dynamics, obstacle courses,
+//! A* + minimum-snap planning, the geometric tracking controller and whole-course
+//! missions. No I/O beyond reading data files, no async, deterministic given a seed.
+
+pub mod control;
+pub mod course;
+pub mod dynamics;
+pub mod geometry;
+pub mod mission;
+pub mod planning;
+pub mod trajectory;
+pub mod vehicle;
+
+pub use nalgebra::{UnitQuaternion, Vector3};
