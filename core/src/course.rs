@@ -21,7 +21,11 @@ pub enum CourseError {
     #[error("malformed course file {origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("invalid course {origin}: field `{field}`: {message}")]
-    Invalid { origin: String, field: String, message: String },
+    Invalid {
+        origin: String,
+        field: String,
+        message: String,
+    },
     #[error("unknown course `{0}` (built-in courses: maze, racing, lab; or give a path to a .toml file)")]
     Unknown(String),
 }
@@ -31,6 +35,59 @@ pub enum CourseError {
 #[serde(deny_unknown_fields)]
 pub struct Gate {
     pub position: Vector3<f64>,
+    /// Direction of travel through the gate. With it the path must pass
+    /// [`GATE_LEAD_M`] before and after the gate along this direction, so it
+    /// really flies through rather than touching the centre and turning back.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction: Option<Vector3<f64>>,
+    /// A physical frame around the opening: solid, like any obstacle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<GateFrame>,
+}
+
+/// How far before and after a directed gate the path is held on its axis.
+pub const GATE_LEAD_M: f64 = 0.5;
+
+/// A square gate frame: four bars around an opening, in the plane
+/// perpendicular to the gate's direction (which must be along x or y).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GateFrame {
+    /// Inner edge of the square opening.
+    pub opening_m: f64,
+    /// Thickness of each bar.
+    pub bar_m: f64,
+}
+
+impl Gate {
+    /// The frame's four bars as boxes (none without a frame).
+    pub fn frame_bars(&self) -> Vec<Aabb> {
+        let (Some(frame), Some(d)) = (&self.frame, &self.direction) else {
+            return Vec::new();
+        };
+        let (h, t) = (frame.opening_m / 2.0, frame.bar_m);
+        let p = self.position;
+        // Lateral axis of the opening: y for a gate flown along x, x for one along y.
+        let lateral = if d.x.abs() > d.y.abs() { 1 } else { 0 };
+        let along = 1 - lateral;
+        let bar = |lat: (f64, f64), z: (f64, f64)| {
+            let mut min = p;
+            let mut max = p;
+            min[along] -= t / 2.0;
+            max[along] += t / 2.0;
+            min[lateral] = p[lateral] + lat.0;
+            max[lateral] = p[lateral] + lat.1;
+            min.z = p.z + z.0;
+            max.z = p.z + z.1;
+            Aabb::new(min, max)
+        };
+        vec![
+            bar((-h - t, -h), (-h - t, h + t)),
+            bar((h, h + t), (-h - t, h + t)),
+            bar((-h, h), (h, h + t)),
+            bar((-h, h), (-h - t, -h)),
+        ]
+    }
 }
 
 /// What `swoop tune` found for the baseline on this course.
@@ -83,8 +140,10 @@ impl Course {
     }
 
     pub fn from_file(path: &Path) -> Result<Self, CourseError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| CourseError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| CourseError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -108,11 +167,17 @@ impl Course {
             return Err(bad("bounds", "min must be below max on every axis, all finite".into()));
         }
         if !(self.grid_resolution_m.is_finite() && self.grid_resolution_m >= 0.02) {
-            return Err(bad("grid_resolution_m", format!("must be at least 0.02 m, got {}", self.grid_resolution_m)));
+            return Err(bad(
+                "grid_resolution_m",
+                format!("must be at least 0.02 m, got {}", self.grid_resolution_m),
+            ));
         }
         let cells = self.bounds.size() / self.grid_resolution_m;
         if cells.x * cells.y * cells.z > 2.0e7 {
-            return Err(bad("grid_resolution_m", "grid would exceed 20 million voxels; use a coarser resolution".into()));
+            return Err(bad(
+                "grid_resolution_m",
+                "grid would exceed 20 million voxels; use a coarser resolution".into(),
+            ));
         }
         for (field, p) in [("start", &self.start), ("goal", &self.goal)] {
             if !p.iter().all(|c| c.is_finite()) || !self.bounds.contains(p) {
@@ -121,33 +186,98 @@ impl Course {
         }
         for (i, g) in self.gates.iter().enumerate() {
             if !g.position.iter().all(|c| c.is_finite()) || !self.bounds.contains(&g.position) {
-                return Err(bad(&format!("gates[{i}].position"), "must be finite and inside bounds".into()));
+                return Err(bad(
+                    &format!("gates[{i}].position"),
+                    "must be finite and inside bounds".into(),
+                ));
+            }
+            if let Some(f) = &g.frame {
+                let horizontal_axis = g.direction.is_some_and(|d| {
+                    let n = d.normalize();
+                    n.z.abs() < 1e-9 && (n.x.abs() < 1e-9 || n.y.abs() < 1e-9)
+                });
+                if !horizontal_axis {
+                    return Err(bad(
+                        &format!("gates[{i}].frame"),
+                        "a framed gate needs a direction along x or y".into(),
+                    ));
+                }
+                if !(f.opening_m.is_finite() && f.opening_m > 0.0 && f.bar_m.is_finite() && f.bar_m > 0.0) {
+                    return Err(bad(
+                        &format!("gates[{i}].frame"),
+                        "opening_m and bar_m must be positive".into(),
+                    ));
+                }
+            }
+            if let Some(d) = &g.direction {
+                if !d.iter().all(|c| c.is_finite()) || d.norm() < 1e-9 {
+                    return Err(bad(
+                        &format!("gates[{i}].direction"),
+                        "must be a finite non-zero vector".into(),
+                    ));
+                }
+                for p in [
+                    g.position - d.normalize() * GATE_LEAD_M,
+                    g.position + d.normalize() * GATE_LEAD_M,
+                ] {
+                    if !self.bounds.contains(&p) {
+                        return Err(bad(
+                            &format!("gates[{i}].direction"),
+                            "the gate's lead-in or lead-out leaves the bounds".into(),
+                        ));
+                    }
+                }
             }
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             if !o.is_valid() {
-                return Err(bad(&format!("obstacles[{i}]"), "min must be below max on every axis, all finite".into()));
+                return Err(bad(
+                    &format!("obstacles[{i}]"),
+                    "min must be below max on every axis, all finite".into(),
+                ));
             }
         }
         if let Some(b) = &self.baseline {
             if !(b.speed_scale.is_finite() && b.speed_scale > 0.0) {
-                return Err(bad("baseline.speed_scale", format!("must be positive, got {}", b.speed_scale)));
+                return Err(bad(
+                    "baseline.speed_scale",
+                    format!("must be positive, got {}", b.speed_scale),
+                ));
             }
         }
         Ok(())
     }
 
-    /// Start, gates in order, goal: the points the path must visit.
+    /// Start, gates in order (with the lead-in and lead-out points of
+    /// directed gates), goal: the points the path must visit.
     pub fn route(&self) -> Vec<Vector3<f64>> {
         let mut r = vec![self.start];
-        r.extend(self.gates.iter().map(|g| g.position));
+        for g in &self.gates {
+            match &g.direction {
+                Some(d) => {
+                    let lead = d.normalize() * GATE_LEAD_M;
+                    r.extend([g.position - lead, g.position, g.position + lead]);
+                }
+                None => r.push(g.position),
+            }
+        }
         r.push(self.goal);
         r
     }
 
-    /// Distance from `p` to the nearest obstacle surface (infinity with none).
+    /// Distance from `p` to the nearest solid surface (infinity with none).
     pub fn obstacle_distance(&self, p: &Vector3<f64>) -> f64 {
-        self.obstacles.iter().map(|o| o.distance_to(p)).fold(f64::INFINITY, f64::min)
+        self.solids()
+            .iter()
+            .map(|o| o.distance_to(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Everything solid: the obstacles, then the bars of every gate frame.
+    pub fn solids(&self) -> Vec<Aabb> {
+        let mut all = self.obstacles.clone();
+        all.extend(self.gates.iter().flat_map(|g| g.frame_bars()));
+        all
     }
 
     /// Serialise back to TOML (used by `swoop tune` to store the found limit).
@@ -188,6 +318,30 @@ mod tests {
         "#;
         let e = Course::parse(text, "x.toml").unwrap_err().to_string();
         assert!(e.contains("`goal`"), "{e}");
+    }
+
+    #[test]
+    fn gate_frames_surround_the_opening() {
+        let gate = Gate {
+            position: Vector3::new(5.0, 5.0, 2.0),
+            direction: Some(Vector3::x()),
+            frame: Some(GateFrame {
+                opening_m: 1.0,
+                bar_m: 0.1,
+            }),
+        };
+        let bars = gate.frame_bars();
+        assert_eq!(bars.len(), 4);
+        // The centre and the whole opening are free; just outside it is solid.
+        for p in [gate.position, gate.position + Vector3::new(0.0, 0.45, 0.45)] {
+            assert!(bars.iter().all(|b| !b.contains(&p)), "{p:?}");
+        }
+        for p in [
+            gate.position + Vector3::new(0.0, 0.55, 0.0),
+            gate.position + Vector3::new(0.0, 0.0, -0.55),
+        ] {
+            assert!(bars.iter().any(|b| b.contains(&p)), "{p:?}");
+        }
     }
 
     #[test]

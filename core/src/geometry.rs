@@ -37,7 +37,10 @@ impl Aabb {
     /// The box grown by `margin_m` on every side.
     pub fn inflated(&self, margin_m: f64) -> Self {
         let m = Vector3::repeat(margin_m);
-        Self { min: self.min - m, max: self.max + m }
+        Self {
+            min: self.min - m,
+            max: self.max + m,
+        }
     }
 
     pub fn center(&self) -> Vector3<f64> {

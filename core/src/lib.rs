@@ -2,10 +2,12 @@
 //! A* + minimum-snap planning, the geometric tracking controller and whole-course
 //! missions. No I/O beyond reading data files, no async, deterministic given a seed.
 
+pub mod bezier;
 pub mod control;
 pub mod course;
 pub mod dynamics;
 pub mod geometry;
+pub mod maneuver;
 pub mod mission;
 pub mod planning;
 pub mod trajectory;

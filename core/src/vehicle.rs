@@ -17,7 +17,11 @@ pub enum VehicleError {
     #[error("malformed vehicle file {origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("invalid vehicle {origin}: field `{field}`: {message}")]
-    Invalid { origin: String, field: String, message: String },
+    Invalid {
+        origin: String,
+        field: String,
+        message: String,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,14 +53,18 @@ impl Vehicle {
     }
 
     pub fn from_file(path: &Path) -> Result<Self, VehicleError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| VehicleError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::parse(&text, &path.display().to_string())
     }
 
     pub fn parse(text: &str, origin: &str) -> Result<Self, VehicleError> {
-        let v: Vehicle = toml::from_str(text)
-            .map_err(|e| VehicleError::Parse { origin: origin.into(), message: e.message().into() })?;
+        let v: Vehicle = toml::from_str(text).map_err(|e| VehicleError::Parse {
+            origin: origin.into(),
+            message: e.message().into(),
+        })?;
         v.validate(origin)?;
         Ok(v)
     }
@@ -88,7 +96,10 @@ impl Vehicle {
             return Err(VehicleError::Invalid {
                 origin: origin.into(),
                 field: "rotor_speed_min_radps".into(),
-                message: format!("must be in [0, hover speed {:.0}), got {min}", self.hover_rotor_speed_radps()),
+                message: format!(
+                    "must be in [0, hover speed {:.0}), got {min}",
+                    self.hover_rotor_speed_radps()
+                ),
             });
         }
         if self.max_total_thrust_n() <= 1.2 * self.weight_n() {

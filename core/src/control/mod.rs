@@ -1,1 +1,8 @@
-//! TODO
+//! Controllers: the geometric tracking controller on SE(3) that is swoop's
+//! baseline, and the attitude loop that learned primitives are flown through.
+
+mod attitude;
+mod geometric;
+
+pub use attitude::{attitude_torque, AttitudeGains};
+pub use geometric::{GeometricController, GeometricGains, Reference};

@@ -34,9 +34,9 @@ pub fn rotor_wrench(v: &Vehicle, omega_radps: &Vector4<f64>) -> Wrench {
 ///
 /// When the exact solution saturates, authority is given up in the order a
 /// racing flight controller gives it up: yaw first, then collective thrust
-/// (shifted to keep the roll/pitch differential inside the limits), and roll
-/// and pitch torque are scaled down only when their spread alone exceeds the
-/// rotors' range. Attitude is what keeps the vehicle upright at the limit.
+/// (shifted only as far as the roll/pitch differential needs to fit), and
+/// roll and pitch torque are scaled down only when their spread alone exceeds
+/// the rotors' range. Attitude is what keeps the vehicle upright at the limit.
 pub fn allocate(v: &Vehicle, desired: &Wrench) -> Vector4<f64> {
     let f_min = v.thrust_coeff_n_s2 * v.rotor_speed_min_radps.powi(2);
     let f_max = v.thrust_coeff_n_s2 * v.rotor_speed_max_radps.powi(2);
@@ -54,35 +54,33 @@ pub fn allocate(v: &Vehicle, desired: &Wrench) -> Vector4<f64> {
     if rp_spread > span {
         rp *= span / rp_spread;
     }
-    // Largest yaw fraction whose spread still fits beside roll/pitch.
-    let mut yaw = yaw_unit;
-    let full = rp + yaw;
-    if full.max() - full.min() > span {
-        let mut lo = 0.0;
-        let mut hi = 1.0;
-        for _ in 0..20 {
-            let mid = 0.5 * (lo + hi);
-            let t = rp + yaw_unit * mid;
-            if t.max() - t.min() <= span {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
+    // Shift the collective only as far as roll/pitch need to fit.
+    let shift_lo = f_min - (collective + rp.min());
+    let shift_hi = f_max - (collective + rp.max());
+    let base = collective
+        + if shift_lo > 0.0 {
+            shift_lo
+        } else if shift_hi < 0.0 {
+            shift_hi
+        } else {
+            0.0
+        };
+    // Largest yaw fraction that fits every rotor around that collective:
+    // yaw never moves the collective, so it never makes the vehicle climb or sink.
+    let mut yaw_fraction: f64 = 1.0;
+    for i in 0..4 {
+        let y = yaw_unit[i];
+        let room = if y > 0.0 {
+            f_max - base - rp[i]
+        } else {
+            f_min - base - rp[i]
+        };
+        if y.abs() > 1e-15 {
+            yaw_fraction = yaw_fraction.min((room / y).max(0.0));
         }
-        yaw = yaw_unit * lo;
     }
-    let diff = rp + yaw;
-    // Shift the collective so every rotor fits, keeping the differential intact.
-    let shift_lo = f_min - (collective + diff.min());
-    let shift_hi = f_max - (collective + diff.max());
-    let shift = if shift_lo > 0.0 {
-        shift_lo
-    } else if shift_hi < 0.0 {
-        shift_hi
-    } else {
-        0.0
-    };
-    let forces = diff.add_scalar(collective + shift);
+    let diff = rp + yaw_unit * yaw_fraction;
+    let forces = diff.add_scalar(base);
     forces.map(|f| (f.clamp(f_min, f_max) / v.thrust_coeff_n_s2).sqrt())
 }
 
@@ -93,7 +91,10 @@ mod tests {
     #[test]
     fn allocation_inverts_the_mixer_inside_the_limits() {
         let v = Vehicle::fpv250();
-        let want = Wrench { thrust_n: 5.0, torque_nm: Vector3::new(0.02, -0.03, 0.004) };
+        let want = Wrench {
+            thrust_n: 5.0,
+            torque_nm: Vector3::new(0.02, -0.03, 0.004),
+        };
         let got = rotor_wrench(&v, &allocate(&v, &want));
         assert!((got.thrust_n - want.thrust_n).abs() < 1e-9);
         assert!((got.torque_nm - want.torque_nm).norm() < 1e-9);
@@ -102,7 +103,10 @@ mod tests {
     #[test]
     fn saturated_allocation_keeps_roll_and_pitch_before_yaw_and_thrust() {
         let v = Vehicle::fpv250();
-        let want = Wrench { thrust_n: 12.0, torque_nm: Vector3::new(0.3, 0.0, 0.5) };
+        let want = Wrench {
+            thrust_n: 12.0,
+            torque_nm: Vector3::new(0.3, 0.0, 0.5),
+        };
         let omega = allocate(&v, &want);
         for w in omega.iter() {
             assert!(*w >= v.rotor_speed_min_radps - 1e-9 && *w <= v.rotor_speed_max_radps + 1e-9);

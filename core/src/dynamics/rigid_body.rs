@@ -73,7 +73,10 @@ pub struct Environment {
 
 impl Default for Environment {
     fn default() -> Self {
-        Self { gravity_mps2: STANDARD_GRAVITY_MPS2, external_force_n: Vector3::zeros() }
+        Self {
+            gravity_mps2: STANDARD_GRAVITY_MPS2,
+            external_force_n: Vector3::zeros(),
+        }
     }
 }
 
@@ -148,7 +151,9 @@ impl Quadrotor {
     }
 
     pub fn rotational_energy_j(&self, state: &State) -> f64 {
-        0.5 * state.body_rate_radps.dot(&self.inertia.component_mul(&state.body_rate_radps))
+        0.5 * state
+            .body_rate_radps
+            .dot(&self.inertia.component_mul(&state.body_rate_radps))
     }
 }
 
@@ -173,16 +178,38 @@ mod tests {
         let q = quad();
         let hover = q.vehicle.hover_rotor_speed_radps();
         let start = Vector3::new(1.0, 2.0, 3.0);
-        let s = run(&q, State::at_rest(start, hover), Vector4::repeat(hover), &Environment::default(), 1e-3, 10.0);
-        assert!((s.position_m - start).norm() < 1e-3, "drifted {:?}", s.position_m - start);
+        let s = run(
+            &q,
+            State::at_rest(start, hover),
+            Vector4::repeat(hover),
+            &Environment::default(),
+            1e-3,
+            10.0,
+        );
+        assert!(
+            (s.position_m - start).norm() < 1e-3,
+            "drifted {:?}",
+            s.position_m - start
+        );
     }
 
     #[test]
     fn free_fall_matches_half_g_t_squared() {
         let q = quad();
-        let s = run(&q, State::at_rest(Vector3::zeros(), 0.0), Vector4::zeros(), &Environment::default(), 1e-3, 2.0);
+        let s = run(
+            &q,
+            State::at_rest(Vector3::zeros(), 0.0),
+            Vector4::zeros(),
+            &Environment::default(),
+            1e-3,
+            2.0,
+        );
         let expected = -0.5 * STANDARD_GRAVITY_MPS2 * 4.0;
-        assert!((s.position_m.z - expected).abs() < 1e-9, "{} vs {expected}", s.position_m.z);
+        assert!(
+            (s.position_m.z - expected).abs() < 1e-9,
+            "{} vs {expected}",
+            s.position_m.z
+        );
         assert!(s.position_m.xy().norm() < 1e-12);
     }
 
@@ -194,7 +221,10 @@ mod tests {
     fn differential_commands_turn_the_body_the_way_eq_4_says() {
         let q = quad();
         let h = q.vehicle.hover_rotor_speed_radps();
-        let env = Environment { gravity_mps2: 0.0, ..Default::default() };
+        let env = Environment {
+            gravity_mps2: 0.0,
+            ..Default::default()
+        };
         let d = 50.0;
         let cases = [
             // (rotor 1, 2, 3, 4 offsets, axis, expected sign)
@@ -211,11 +241,17 @@ mod tests {
             let rate = s.body_rate_radps;
             assert!(rate[axis] * sign > 1e-3, "axis {axis}: rate {rate:?}");
             for other in (0..3).filter(|a| *a != axis) {
-                assert!(rate[other].abs() < 1e-9 * rate[axis].abs().max(1.0), "axis {other} moved: {rate:?}");
+                assert!(
+                    rate[other].abs() < 1e-9 * rate[axis].abs().max(1.0),
+                    "axis {other} moved: {rate:?}"
+                );
             }
         }
         // Positive roll about body x tilts body z toward −y: the vehicle accelerates right.
-        let roll = State { attitude: UnitQuaternion::from_euler_angles(0.2, 0.0, 0.0), ..State::at_rest(Vector3::zeros(), h) };
+        let roll = State {
+            attitude: UnitQuaternion::from_euler_angles(0.2, 0.0, 0.0),
+            ..State::at_rest(Vector3::zeros(), h)
+        };
         let s = run(&q, roll, Vector4::repeat(h), &Environment::default(), 1e-3, 0.1);
         assert!(s.velocity_mps.y < -1e-3, "{:?}", s.velocity_mps);
     }
@@ -223,7 +259,10 @@ mod tests {
     #[test]
     fn torque_free_tumbling_conserves_momentum_and_energy() {
         let q = quad();
-        let env = Environment { gravity_mps2: 0.0, ..Default::default() };
+        let env = Environment {
+            gravity_mps2: 0.0,
+            ..Default::default()
+        };
         let mut s = State::at_rest(Vector3::zeros(), 0.0);
         s.body_rate_radps = Vector3::new(3.0, -1.0, 5.0);
         s.attitude = UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0);
@@ -241,7 +280,10 @@ mod tests {
     #[test]
     fn rk4_error_shrinks_sixteen_fold_when_the_step_halves() {
         let q = quad();
-        let env = Environment { gravity_mps2: 0.0, ..Default::default() };
+        let env = Environment {
+            gravity_mps2: 0.0,
+            ..Default::default()
+        };
         let mut s0 = State::at_rest(Vector3::zeros(), 0.0);
         s0.body_rate_radps = Vector3::new(4.0, -2.0, 6.0);
         let reference = run(&q, s0, Vector4::zeros(), &env, 1e-4, 1.0);
@@ -258,7 +300,14 @@ mod tests {
     fn motor_lag_is_first_order() {
         let q = quad();
         let tau = q.vehicle.motor_time_constant_s;
-        let s = run(&q, State::at_rest(Vector3::zeros(), 0.0), Vector4::repeat(1000.0), &Environment::default(), 1e-4, tau);
+        let s = run(
+            &q,
+            State::at_rest(Vector3::zeros(), 0.0),
+            Vector4::repeat(1000.0),
+            &Environment::default(),
+            1e-4,
+            tau,
+        );
         let expected = 1000.0 * (1.0 - (-1.0f64).exp());
         assert!((s.rotor_radps[0] - expected).abs() < 1e-6, "{}", s.rotor_radps[0]);
     }

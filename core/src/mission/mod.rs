@@ -1,1 +1,21 @@
-//! TODO
+//! Flying a whole course with one controller and measuring what the paper
+//! measures: navigation time, per-turn time, deviation from the nominal path,
+//! max speed and crashes — the same numbers for every controller.
+
+mod disturbance;
+mod flight;
+mod limit;
+mod path;
+mod pilot;
+mod report;
+mod setup;
+mod turns;
+
+pub use disturbance::{Disturbance, DisturbanceLevel};
+pub use flight::{fly, FlightOptions, TraceRow};
+pub use limit::{find_speed_limit, LimitSearch, LimitSearchResult};
+pub use path::{NominalPath, PathTracker, PATH_SPACING_M};
+pub use pilot::{Authority, BaselinePilot, Command, Pilot};
+pub use report::{CrashReason, FlightReport, TurnReport};
+pub use setup::{Mission, MissionConfig, MissionError};
+pub use turns::{find_turns, Turn, TurnRules};

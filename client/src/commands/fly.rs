@@ -1,0 +1,50 @@
+//! `swoop fly`: one flight of one controller over one course.
+
+use super::load;
+use crate::args::{Controller, FlyArgs};
+use crate::output::{emit, emit_json};
+use crate::summary::flight_summary;
+use anyhow::{Context, Result};
+use std::io::{BufWriter, Write};
+use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig, TraceRow};
+
+pub fn run(args: FlyArgs) -> Result<()> {
+    let (course, vehicle) = load(&args.course)?;
+    let speed_scale = args
+        .speed_scale
+        .unwrap_or_else(|| Mission::default_speed_scale(&course));
+    // Open the trace file before flying so a bad path fails fast.
+    let trace_file = match &args.trace {
+        Some(path) => {
+            Some(std::fs::File::create(path).with_context(|| format!("cannot create trace file {}", path.display()))?)
+        }
+        None => None,
+    };
+    let mission = Mission::plan(&course, &vehicle, speed_scale, &MissionConfig::default())?;
+    let options = FlightOptions {
+        seed: args.seed,
+        record_trace: trace_file.is_some(),
+        ..FlightOptions::default()
+    };
+    let (report, trace) = match args.controller {
+        Controller::Baseline => fly(&mission, &mut BaselinePilot::new(&mission), &options),
+    };
+    if let (Some(file), Some(path)) = (trace_file, &args.trace) {
+        write_trace(file, &trace).with_context(|| format!("writing trace file {}", path.display()))?;
+    }
+    if args.json {
+        emit_json(&report)?;
+    } else {
+        emit(&flight_summary(&report))?;
+    }
+    Ok(())
+}
+
+fn write_trace(file: std::fs::File, rows: &[TraceRow]) -> std::io::Result<()> {
+    let mut out = BufWriter::new(file);
+    writeln!(out, "{}", TraceRow::CSV_HEADER)?;
+    for row in rows {
+        writeln!(out, "{}", row.csv_line())?;
+    }
+    out.flush()
+}

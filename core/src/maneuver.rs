@@ -1,0 +1,225 @@
+//! Maneuvers: the turns of a nominal path as the learning sees them.
+//!
+//! A maneuver's *state* (paper eq 8) is the speed `u` at entry and a
+//! 4th-order Bézier fit (5 control points, 3D) of the nominal path through
+//! the turn, written in a canonical frame — origin at the entry point, x
+//! along the entry heading, z up — so the same turn anywhere in the world,
+//! facing any way, has the same state. The exit point is the local goal.
+
+use crate::bezier::{fit, Bezier3};
+use crate::mission::{Mission, Turn};
+use nalgebra::{Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Control points of the state's shape curve.
+pub const SHAPE_POINTS: usize = 5;
+
+/// Points at which two shapes are compared in eq (16).
+pub const DEFAULT_CLOSURE_SAMPLES: usize = 20;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ManeuverState {
+    /// Speed along the path at the entry point (u in eq 8).
+    pub entry_speed_mps: f64,
+    /// The shape curve's control points in the canonical frame (λ in eq 14).
+    pub shape_m: [Vector3<f64>; SHAPE_POINTS],
+}
+
+/// The two distances of ε-closure (eqs 15, 16).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StateDistance {
+    pub du_mps: f64,
+    pub dlambda_m: f64,
+}
+
+impl ManeuverState {
+    pub fn curve(&self) -> Bezier3 {
+        Bezier3::new(self.shape_m.to_vec())
+    }
+
+    /// Eqs (15)–(16): speed difference, and the mean Euclidean distance of
+    /// the two shape curves sampled at `samples` evenly spaced parameters.
+    pub fn distance(&self, other: &ManeuverState, samples: usize) -> StateDistance {
+        let samples = samples.max(2);
+        let (a, b) = (self.curve(), other.curve());
+        let total: f64 = (0..samples)
+            .map(|i| i as f64 / (samples - 1) as f64)
+            .map(|t| (a.eval(t) - b.eval(t)).norm())
+            .sum();
+        StateDistance {
+            du_mps: (self.entry_speed_mps - other.entry_speed_mps).abs(),
+            dlambda_m: total / samples as f64,
+        }
+    }
+
+    /// Heading change of the shape from its entry tangent to its exit tangent, left positive.
+    pub fn turn_angle_deg(&self) -> f64 {
+        let d = self.shape_m[4] - self.shape_m[3];
+        d.y.atan2(d.x).to_degrees()
+    }
+
+    pub fn altitude_change_m(&self) -> f64 {
+        self.shape_m[4].z - self.shape_m[0].z
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.entry_speed_mps.is_finite() && self.shape_m.iter().all(|p| p.iter().all(|c| c.is_finite()))
+    }
+}
+
+/// The canonical frame of a turn: where it starts and which way it faces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CanonicalFrame {
+    pub origin_m: Vector3<f64>,
+    pub heading_rad: f64,
+}
+
+impl CanonicalFrame {
+    /// World → canonical.
+    pub fn to_local(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        Rotation3::from_axis_angle(&Vector3::z_axis(), -self.heading_rad) * (p - self.origin_m)
+    }
+
+    pub fn vector_to_local(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        Rotation3::from_axis_angle(&Vector3::z_axis(), -self.heading_rad) * v
+    }
+
+    /// Canonical → world.
+    pub fn to_world(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        Rotation3::from_axis_angle(&Vector3::z_axis(), self.heading_rad) * p + self.origin_m
+    }
+}
+
+/// A turn ready to fly: its state, and the nominal path through it in the
+/// canonical frame (for the deviation σ of eq 12 and the goal of eq 13).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Maneuver {
+    pub state: ManeuverState,
+    pub frame: CanonicalFrame,
+    /// Nominal path from entry to exit, canonical frame, ~1 cm apart.
+    pub path_m: Vec<Vector3<f64>>,
+    /// Nominal velocity at entry, canonical frame.
+    pub entry_velocity_mps: Vector3<f64>,
+    /// How long the nominal trajectory takes from entry to exit.
+    pub nominal_duration_s: f64,
+}
+
+impl Maneuver {
+    pub fn local_goal_m(&self) -> Vector3<f64> {
+        *self.path_m.last().expect("a maneuver path is never empty")
+    }
+
+    /// A maneuver from nominal path samples given in the world frame.
+    pub fn from_world_path(
+        points: &[Vector3<f64>],
+        entry_velocity_mps: Vector3<f64>,
+        nominal_duration_s: f64,
+    ) -> Option<Maneuver> {
+        if points.len() < SHAPE_POINTS {
+            return None;
+        }
+        let origin = points[0];
+        // Heading: the horizontal direction of travel at entry; for a vertical
+        // entry (a split-S) the horizontal direction from entry to exit.
+        let flat = |v: Vector3<f64>| Vector3::new(v.x, v.y, 0.0);
+        let heading_vec = [
+            flat(entry_velocity_mps),
+            flat(points[points.len() - 1] - origin),
+            Vector3::x(),
+        ]
+        .into_iter()
+        .find(|v| v.norm() > 1e-3)
+        .unwrap_or_else(Vector3::x);
+        let frame = CanonicalFrame {
+            origin_m: origin,
+            heading_rad: heading_vec.y.atan2(heading_vec.x),
+        };
+        let path_m: Vec<Vector3<f64>> = points.iter().map(|p| frame.to_local(p)).collect();
+        let curve = fit(&path_m, SHAPE_POINTS - 1).ok()?;
+        let mut shape_m = [Vector3::zeros(); SHAPE_POINTS];
+        shape_m.copy_from_slice(&curve.control_points);
+        Some(Maneuver {
+            state: ManeuverState {
+                entry_speed_mps: entry_velocity_mps.norm(),
+                shape_m,
+            },
+            frame,
+            entry_velocity_mps: frame.vector_to_local(&entry_velocity_mps),
+            path_m,
+            nominal_duration_s,
+        })
+    }
+
+    /// The maneuver of one turn of a planned mission.
+    pub fn of_turn(mission: &Mission, turn: &Turn) -> Option<Maneuver> {
+        let pts: Vec<Vector3<f64>> = mission
+            .path
+            .points()
+            .iter()
+            .zip(mission.path.arcs())
+            .filter(|(_, s)| **s >= turn.entry_arc_m && **s <= turn.exit_arc_m)
+            .map(|(p, _)| *p)
+            .collect();
+        let v = mission.plan.trajectory.sample(turn.entry_ref_time_s).vel;
+        Maneuver::from_world_path(&pts, v, turn.exit_ref_time_s - turn.entry_ref_time_s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn arc(radius: f64, angle: f64, climb: f64) -> Vec<Vector3<f64>> {
+        (0..=100)
+            .map(|i| {
+                let f = i as f64 / 100.0;
+                let a = angle * f;
+                Vector3::new(radius * a.sin(), radius * (1.0 - a.cos()), climb * f)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn canonical_state_is_invariant_to_translating_and_yawing_the_turn() {
+        let base = arc(1.0, 1.5, 0.5);
+        let v = Vector3::new(1.5, 0.0, 0.3);
+        let a = Maneuver::from_world_path(&base, v, 1.0).unwrap();
+        let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), 2.3);
+        let shift = Vector3::new(12.0, -4.0, 1.0);
+        let moved: Vec<Vector3<f64>> = base.iter().map(|p| rot * p + shift).collect();
+        let b = Maneuver::from_world_path(&moved, rot * v, 1.0).unwrap();
+        let d = a.state.distance(&b.state, DEFAULT_CLOSURE_SAMPLES);
+        assert!(d.du_mps < 1e-12 && d.dlambda_m < 1e-9, "{d:?}");
+        assert!(a.state.shape_m[0].norm() < 1e-12, "starts at the origin");
+    }
+
+    #[test]
+    fn closure_is_symmetric_and_zero_on_identical_curves() {
+        let a = Maneuver::from_world_path(&arc(1.0, 1.5, 0.0), Vector3::x(), 1.0)
+            .unwrap()
+            .state;
+        let b = Maneuver::from_world_path(&arc(1.2, 1.2, 0.4), Vector3::x() * 1.4, 1.0)
+            .unwrap()
+            .state;
+        assert_eq!(
+            a.distance(&a, 20),
+            StateDistance {
+                du_mps: 0.0,
+                dlambda_m: 0.0
+            }
+        );
+        assert_eq!(a.distance(&b, 20), b.distance(&a, 20));
+        assert!(a.distance(&b, 20).dlambda_m > 0.05);
+    }
+
+    #[test]
+    fn a_left_turn_has_a_positive_angle() {
+        let m = Maneuver::from_world_path(&arc(1.0, 1.5, 0.3), Vector3::x(), 1.0).unwrap();
+        assert!(
+            (m.state.turn_angle_deg() - 1.5f64.to_degrees()).abs() < 5.0,
+            "{}",
+            m.state.turn_angle_deg()
+        );
+        assert!((m.state.altitude_change_m() - 0.3).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,145 @@
+//! Finding the baseline's limit (paper V-B): the fastest speed scale at which
+//! the geometric controller still completes the course without a crash.
+
+use super::flight::{fly, FlightOptions};
+use super::pilot::BaselinePilot;
+use super::setup::{Mission, MissionError};
+use serde::Serialize;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitSearch {
+    /// First scale tried; it must succeed.
+    pub start_scale: f64,
+    /// Scan factor: scales grow geometrically by it until a flight fails.
+    pub growth: f64,
+    /// Bisection steps between the last success and the first failure.
+    pub bisections: usize,
+    /// Stop scanning here even if the baseline still succeeds.
+    pub max_scale: f64,
+}
+
+impl Default for LimitSearch {
+    fn default() -> Self {
+        Self {
+            start_scale: 0.5,
+            growth: 1.1,
+            bisections: 7,
+            max_scale: 20.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Trial {
+    pub speed_scale: f64,
+    pub succeeded: bool,
+    pub navigation_time_s: Option<f64>,
+    pub crash_reason: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LimitSearchResult {
+    /// The fastest scale that succeeded, rounded down to 3 decimals.
+    pub speed_scale: f64,
+    /// The slowest scale that failed.
+    pub first_failure_scale: f64,
+    pub trials: Vec<Trial>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LimitError {
+    #[error(transparent)]
+    Mission(#[from] MissionError),
+    #[error("the baseline does not complete the course even at speed scale {0}: {1}")]
+    NeverSucceeds(f64, String),
+}
+
+impl Mission {
+    /// The same mission flown at another speed scale. Minimum snap is
+    /// invariant under uniform time scaling, so only time is rescaled.
+    pub fn at_speed_scale(&self, speed_scale: f64) -> Result<Mission, MissionError> {
+        if !(speed_scale.is_finite() && speed_scale > 0.0) {
+            return Err(MissionError::SpeedScale(speed_scale));
+        }
+        let mut plan = self.plan.clone();
+        plan.trajectory = self
+            .plan
+            .trajectory
+            .time_scaled(speed_scale / self.speed_scale)
+            .map_err(MissionError::Plan)?;
+        let path = super::path::NominalPath::from_trajectory(&plan.trajectory);
+        let turns = super::turns::find_turns(
+            &path,
+            plan.trajectory.waypoints(),
+            plan.trajectory.knot_times(),
+            &super::turns::TurnRules::default(),
+        );
+        Ok(Mission {
+            plan,
+            path,
+            turns,
+            speed_scale,
+            ..self.clone()
+        })
+    }
+}
+
+/// Scan upward geometrically until the baseline fails, then bisect.
+pub fn find_speed_limit(
+    mission: &Mission,
+    search: &LimitSearch,
+    options: &FlightOptions,
+) -> Result<LimitSearchResult, LimitError> {
+    let mut trials = Vec::new();
+    let attempt = |scale: f64, trials: &mut Vec<Trial>| -> Result<bool, MissionError> {
+        let m = mission.at_speed_scale(scale)?;
+        let (report, _) = fly(&m, &mut BaselinePilot::new(&m), options);
+        trials.push(Trial {
+            speed_scale: scale,
+            succeeded: report.succeeded(),
+            navigation_time_s: report.navigation_time_s,
+            crash_reason: report.crash_reason.clone(),
+        });
+        Ok(report.succeeded())
+    };
+    let mut lo = search.start_scale;
+    if !attempt(lo, &mut trials)? {
+        let why = trials[0]
+            .crash_reason
+            .clone()
+            .unwrap_or_else(|| "did not reach the goal".into());
+        return Err(LimitError::NeverSucceeds(lo, why));
+    }
+    let mut hi = lo * search.growth;
+    while attempt(hi, &mut trials)? {
+        lo = hi;
+        hi *= search.growth;
+        if hi > search.max_scale {
+            return Ok(LimitSearchResult {
+                speed_scale: lo,
+                first_failure_scale: f64::INFINITY,
+                trials,
+            });
+        }
+    }
+    for _ in 0..search.bisections {
+        let mid = 0.5 * (lo + hi);
+        if attempt(mid, &mut trials)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let rounded = (lo * 1000.0).floor() / 1000.0;
+    // Rounding down must not land on a failing scale of a non-monotone boundary.
+    let speed_scale = if rounded != lo && !attempt(rounded, &mut trials)? {
+        lo
+    } else {
+        rounded
+    };
+    Ok(LimitSearchResult {
+        speed_scale,
+        first_failure_scale: hi,
+        trials,
+    })
+}

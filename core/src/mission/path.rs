@@ -1,0 +1,146 @@
+//! The nominal path: the planned trajectory resampled by arc length, and a
+//! tracker that projects the vehicle onto it to measure deviation and progress.
+
+use crate::trajectory::PiecewisePolynomial;
+use nalgebra::Vector3;
+
+/// Arc-length spacing of the resampled path; deviation is measured against
+/// the polyline through these points, exact to well under a millimetre.
+pub const PATH_SPACING_M: f64 = 0.01;
+
+#[derive(Debug, Clone)]
+pub struct NominalPath {
+    points: Vec<Vector3<f64>>,
+    /// Arc length at each point.
+    arc_m: Vec<f64>,
+    /// Reference time at which the trajectory passes each point.
+    time_s: Vec<f64>,
+}
+
+impl NominalPath {
+    /// Resample `trajectory` every [`PATH_SPACING_M`] of travel.
+    pub fn from_trajectory(trajectory: &PiecewisePolynomial) -> Self {
+        let duration = trajectory.duration_s();
+        let dt = 1e-3_f64.min(duration / 100.0);
+        let mut prev = trajectory.sample(0.0).pos;
+        let (mut points, mut arc_m, mut time_s) = (vec![prev], vec![0.0], vec![0.0]);
+        let mut arc = 0.0;
+        let mut next_mark = PATH_SPACING_M;
+        let steps = (duration / dt).ceil() as usize;
+        for k in 1..=steps {
+            let t = (k as f64 * dt).min(duration);
+            let p = trajectory.sample(t).pos;
+            let d = (p - prev).norm();
+            if d > 0.0 {
+                while arc + d >= next_mark {
+                    let f = (next_mark - arc) / d;
+                    points.push(prev + (p - prev) * f);
+                    arc_m.push(next_mark);
+                    time_s.push(t - dt + dt * f);
+                    next_mark += PATH_SPACING_M;
+                }
+                arc += d;
+            }
+            prev = p;
+        }
+        if arc > *arc_m.last().unwrap() {
+            points.push(prev);
+            arc_m.push(arc);
+            time_s.push(duration);
+        }
+        Self { points, arc_m, time_s }
+    }
+
+    pub fn length_m(&self) -> f64 {
+        *self.arc_m.last().unwrap()
+    }
+
+    pub fn points(&self) -> &[Vector3<f64>] {
+        &self.points
+    }
+
+    /// Arc length at each point.
+    pub fn arcs(&self) -> &[f64] {
+        &self.arc_m
+    }
+
+    fn index_at_arc(&self, s_m: f64) -> usize {
+        self.arc_m.partition_point(|a| *a < s_m).min(self.points.len() - 1)
+    }
+
+    pub fn point_at_arc(&self, s_m: f64) -> Vector3<f64> {
+        self.points[self.index_at_arc(s_m)]
+    }
+
+    /// Reference time at which the trajectory reaches arc length `s_m`.
+    pub fn time_at_arc(&self, s_m: f64) -> f64 {
+        self.time_s[self.index_at_arc(s_m)]
+    }
+
+    /// Arc length reached by the trajectory at reference time `t_s`.
+    pub fn arc_at_time(&self, t_s: f64) -> f64 {
+        let i = self.time_s.partition_point(|t| *t < t_s).min(self.points.len() - 1);
+        self.arc_m[i]
+    }
+
+    /// Unit tangent at arc length `s_m` (direction of travel).
+    pub fn tangent_at_arc(&self, s_m: f64) -> Vector3<f64> {
+        let i = self.index_at_arc(s_m).clamp(1, self.points.len() - 1);
+        let d = self.points[i] - self.points[i - 1];
+        d.try_normalize(1e-12).unwrap_or_else(Vector3::x)
+    }
+}
+
+/// Follows the vehicle along the path. Projection is searched only in a
+/// window around the last match, so a path that doubles back near itself (a
+/// maze's parallel corridors) is never matched to the wrong leg.
+#[derive(Debug, Clone)]
+pub struct PathTracker {
+    segment: usize,
+}
+
+/// How far along the path (metres of arc) one update may search.
+const WINDOW_BACK_M: f64 = 0.5;
+const WINDOW_AHEAD_M: f64 = 1.5;
+
+impl Default for PathTracker {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl PathTracker {
+    pub fn new() -> Self {
+        Self { segment: 0 }
+    }
+
+    /// Distance from `p` to the path and the arc length of the nearest point.
+    pub fn update(&mut self, path: &NominalPath, p: &Vector3<f64>) -> (f64, f64) {
+        let n = path.points.len();
+        if n < 2 {
+            return ((p - path.points[0]).norm(), 0.0);
+        }
+        let back = (WINDOW_BACK_M / PATH_SPACING_M) as usize;
+        let ahead = (WINDOW_AHEAD_M / PATH_SPACING_M) as usize;
+        let lo = self.segment.saturating_sub(back);
+        let hi = (self.segment + ahead).min(n - 2);
+        let mut best = (f64::INFINITY, 0.0, self.segment);
+        for i in lo..=hi {
+            let a = path.points[i];
+            let ab = path.points[i + 1] - a;
+            let len2 = ab.norm_squared();
+            let f = if len2 > 0.0 {
+                ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let d = (a + ab * f - p).norm();
+            if d < best.0 {
+                let s = path.arc_m[i] + f * (path.arc_m[i + 1] - path.arc_m[i]);
+                best = (d, s, i);
+            }
+        }
+        self.segment = best.2;
+        (best.0, best.1)
+    }
+}

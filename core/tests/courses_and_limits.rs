@@ -1,0 +1,113 @@
+//! The three courses meet their descriptions, and the baseline is at its
+//! limit on each: the stored speed scale completes, ~10% faster does not.
+
+use swoop_core::course::Course;
+use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig};
+use swoop_core::vehicle::Vehicle;
+
+fn mission(name: &str) -> Mission {
+    let course = Course::load(name).unwrap();
+    let scale = course
+        .baseline
+        .as_ref()
+        .expect("course stores the baseline limit (swoop tune --write)")
+        .speed_scale;
+    Mission::plan(&course, &Vehicle::fpv250(), scale, &MissionConfig::default()).unwrap()
+}
+
+fn assert_at_limit(name: &str) {
+    let m = mission(name);
+    let (at_limit, _) = fly(&m, &mut BaselinePilot::new(&m), &FlightOptions::default());
+    assert!(
+        at_limit.succeeded(),
+        "{name} at its limit {}: {:?}",
+        m.speed_scale,
+        at_limit.crash_reason
+    );
+    let faster = m.at_speed_scale(m.speed_scale * 1.1).unwrap();
+    let (over, _) = fly(&faster, &mut BaselinePilot::new(&faster), &FlightOptions::default());
+    assert!(
+        !over.succeeded(),
+        "{name} still completes 10% above its limit ({})",
+        faster.speed_scale
+    );
+}
+
+#[test]
+fn baseline_is_at_its_limit_on_the_maze() {
+    assert_at_limit("maze");
+}
+
+#[test]
+fn baseline_is_at_its_limit_on_racing() {
+    assert_at_limit("racing");
+}
+
+#[test]
+fn baseline_is_at_its_limit_in_the_lab() {
+    assert_at_limit("lab");
+}
+
+#[test]
+fn maze_has_eight_turns_four_of_them_right_angles_or_sharper_at_one_altitude() {
+    let m = mission("maze");
+    assert!(m.turns.len() >= 8, "{} turns", m.turns.len());
+    let sharp = m.turns.iter().filter(|t| t.turn_angle_deg.abs() >= 90.0).count();
+    assert!(sharp >= 4, "{sharp} turns of 90° or more");
+    let z: Vec<f64> = m.path.points().iter().map(|p| p.z).collect();
+    let (lo, hi) = z.iter().fold((f64::MAX, f64::MIN), |(a, b), z| (a.min(*z), b.max(*z)));
+    assert!(hi - lo < 0.1, "maze altitude varies by {} m", hi - lo);
+}
+
+#[test]
+fn racing_has_sharp_turns_and_sudden_climbs() {
+    let m = mission("racing");
+    assert!(m.turns.iter().filter(|t| t.turn_angle_deg.abs() >= 90.0).count() >= 2);
+    // "Sudden": 1.5 m of altitude within 4 m of path.
+    let pts = m.path.points();
+    let window = (4.0 / swoop_core::mission::PATH_SPACING_M) as usize;
+    let sudden = (0..pts.len().saturating_sub(window)).any(|i| (pts[i + window].z - pts[i].z).abs() >= 1.5);
+    assert!(sudden, "no altitude change of 1.5 m within 4 m of path");
+}
+
+#[test]
+fn lab_fits_nine_square_metres_with_turns_and_altitude_changes() {
+    let m = mission("lab");
+    let size = m.course.bounds.size();
+    assert!(size.x * size.y <= 9.0 + 1e-9);
+    assert!(m.turns.len() >= 3);
+    let z: Vec<f64> = m.path.points().iter().map(|p| p.z).collect();
+    let (lo, hi) = z.iter().fold((f64::MAX, f64::MIN), |(a, b), z| (a.min(*z), b.max(*z)));
+    assert!(hi - lo >= 0.5, "lab altitude range {} m", hi - lo);
+}
+
+#[test]
+fn seeded_flights_are_reproducible_and_differ_between_seeds() {
+    let m = mission("lab");
+    let opts = |seed| FlightOptions {
+        seed: Some(seed),
+        ..FlightOptions::default()
+    };
+    let (a, _) = fly(&m, &mut BaselinePilot::new(&m), &opts(3));
+    let (b, _) = fly(&m, &mut BaselinePilot::new(&m), &opts(3));
+    let (c, _) = fly(&m, &mut BaselinePilot::new(&m), &opts(4));
+    assert_eq!(a, b);
+    assert_ne!(a.mean_deviation_m, c.mean_deviation_m);
+}
+
+#[test]
+fn trace_has_one_row_per_physics_step_and_the_stated_columns() {
+    let m = mission("lab");
+    let options = FlightOptions {
+        record_trace: true,
+        ..FlightOptions::default()
+    };
+    let (report, trace) = fly(&m, &mut BaselinePilot::new(&m), &options);
+    let nav = report.navigation_time_s.unwrap();
+    assert_eq!(trace.len(), (nav / options.physics_dt_s).round() as usize + 1);
+    let header = swoop_core::mission::TraceRow::CSV_HEADER;
+    assert_eq!(header.split(',').count(), trace[0].csv_line().split(',').count());
+    assert!(
+        header.starts_with("t_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,qw,qx,qy,qz,wx_radps,wy_radps,wz_radps,w1_cmd_radps")
+    );
+}
