@@ -19,7 +19,17 @@ fn rk4_step(c: &mut Criterion) {
         thrust_n: 4.5,
         torque_nm: Vector3::new(0.01, -0.02, 0.001),
     };
-    c.bench_function("rk4 step + mixer + motors", |b| {
+    c.bench_function("rk4 step (eq 4 mixer and motor lag inside)", |b| {
+        let cmd = allocate(&vehicle, &wrench);
+        b.iter(|| {
+            state = quad.step(black_box(&state), &cmd, &env, 1e-3);
+            state
+        })
+    });
+    c.bench_function("control allocation (inverse mixer)", |b| {
+        b.iter(|| allocate(&vehicle, black_box(&wrench)))
+    });
+    c.bench_function("rk4 step + control allocation", |b| {
         b.iter(|| {
             let cmd = allocate(&vehicle, black_box(&wrench));
             state = quad.step(black_box(&state), &cmd, &env, 1e-3);

@@ -1,8 +1,7 @@
 //! The rigid body with four lagged rotors, stepped by classic RK4.
 
-use super::mixer::rotor_wrench;
 use crate::vehicle::{Vehicle, STANDARD_GRAVITY_MPS2};
-use nalgebra::{Quaternion, SVector, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector4};
 
 /// Full simulation state: 13 rigid-body states plus 4 rotor speeds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,31 +36,53 @@ impl State {
 
     fn pack(&self) -> Packed {
         let q = self.attitude.quaternion();
-        let mut s = Packed::zeros();
-        s.fixed_rows_mut::<3>(0).copy_from(&self.position_m);
-        s.fixed_rows_mut::<3>(3).copy_from(&self.velocity_mps);
-        s[6] = q.w;
-        s[7] = q.i;
-        s[8] = q.j;
-        s[9] = q.k;
-        s.fixed_rows_mut::<3>(10).copy_from(&self.body_rate_radps);
-        s.fixed_rows_mut::<4>(13).copy_from(&self.rotor_radps);
-        s
+        let (p, v, w, o) = (
+            &self.position_m,
+            &self.velocity_mps,
+            &self.body_rate_radps,
+            &self.rotor_radps,
+        );
+        [
+            p.x, p.y, p.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k, w.x, w.y, w.z, o[0], o[1], o[2], o[3],
+        ]
     }
 
     fn unpack(s: &Packed) -> Self {
         Self {
-            position_m: s.fixed_rows::<3>(0).into(),
-            velocity_mps: s.fixed_rows::<3>(3).into(),
+            position_m: Vector3::new(s[0], s[1], s[2]),
+            velocity_mps: Vector3::new(s[3], s[4], s[5]),
             // Renormalising once per step keeps the quaternion unit to machine precision.
-            attitude: UnitQuaternion::from_quaternion(Quaternion::new(s[6], s[7], s[8], s[9])),
-            body_rate_radps: s.fixed_rows::<3>(10).into(),
-            rotor_radps: s.fixed_rows::<4>(13).into(),
+            attitude: {
+                // The step leaves the norm within ~1e-12 of 1: a Taylor
+                // renormalisation is exact to machine precision, without a
+                // square root and a division on the critical path.
+                let eps = s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9] - 1.0;
+                let inv = if eps.abs() < 1e-4 {
+                    1.0 - 0.5 * eps + 0.375 * eps * eps
+                } else {
+                    1.0 / (1.0 + eps).sqrt()
+                };
+                UnitQuaternion::new_unchecked(Quaternion::new(s[6] * inv, s[7] * inv, s[8] * inv, s[9] * inv))
+            },
+            body_rate_radps: Vector3::new(s[10], s[11], s[12]),
+            rotor_radps: Vector4::new(s[13], s[14], s[15], s[16]),
         }
     }
 }
 
-type Packed = SVector<f64, 17>;
+/// The state as a flat array: position, velocity, quaternion (w, x, y, z),
+/// body rates, rotor speeds. Plain arrays keep the RK4 stages in registers.
+type Packed = [f64; 17];
+
+/// `a + b * h`, element-wise.
+#[inline(always)]
+fn axpy(a: &Packed, b: &Packed, h: f64) -> Packed {
+    let mut out = [0.0; 17];
+    for i in 0..17 {
+        out[i] = a[i] + b[i] * h;
+    }
+    out
+}
 
 /// What acts on the vehicle besides its rotors.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +108,7 @@ pub struct Quadrotor {
     inertia: Vector3<f64>,
     inertia_inv: Vector3<f64>,
     motor_rate_per_s: f64,
+    inv_mass_per_kg: f64,
 }
 
 impl Quadrotor {
@@ -96,53 +118,81 @@ impl Quadrotor {
             inertia_inv: inertia.map(|i| 1.0 / i),
             inertia,
             motor_rate_per_s: 1.0 / vehicle.motor_time_constant_s,
+            inv_mass_per_kg: 1.0 / vehicle.mass_kg,
             vehicle,
         }
     }
 
-    /// Time derivative of the packed state (eqs 1, 3, 4, 5 and the motor lag).
-    #[inline]
+    /// Time derivative of the packed state (eqs 1, 3, 4, 5 and the motor lag),
+    /// written out in scalars: this is the innermost loop of training.
+    #[inline(always)]
     fn derivative(&self, s: &Packed, rotor_cmd: &Vector4<f64>, env: &Environment) -> Packed {
-        let q = Quaternion::new(s[6], s[7], s[8], s[9]);
-        let w: Vector3<f64> = s.fixed_rows::<3>(10).into();
-        let rotor: Vector4<f64> = s.fixed_rows::<4>(13).into();
-        let wrench = rotor_wrench(&self.vehicle, &rotor);
-
-        // Body z in the world frame, from the (not yet renormalised) quaternion.
-        let n2 = q.norm_squared();
-        let zb = Vector3::new(
-            2.0 * (q.i * q.k + q.w * q.j),
-            2.0 * (q.j * q.k - q.w * q.i),
-            q.w * q.w - q.i * q.i - q.j * q.j + q.k * q.k,
-        ) / n2;
-        let accel = zb * (wrench.thrust_n / self.vehicle.mass_kg) + env.external_force_n / self.vehicle.mass_kg
-            - Vector3::z() * env.gravity_mps2;
+        let v = &self.vehicle;
+        let (qw, qx, qy, qz) = (s[6], s[7], s[8], s[9]);
+        let (wx, wy, wz) = (s[10], s[11], s[12]);
+        // Eq (5): rotor forces and drag moments.
+        let o2 = [s[13] * s[13], s[14] * s[14], s[15] * s[15], s[16] * s[16]];
+        let f = o2.map(|x| x * v.thrust_coeff_n_s2);
+        let thrust = f[0] + f[1] + f[2] + f[3];
+        // Eq (4): the X mixer.
+        let tx = (-f[0] + f[1] + f[2] - f[3]) * v.arm_m;
+        let ty = (-f[0] + f[1] - f[2] + f[3]) * v.arm_m;
+        let tz = (-o2[0] - o2[1] + o2[2] + o2[3]) * v.moment_coeff_nm_s2;
+        // Eq (1): body z in the world frame from the stage quaternion, whose
+        // squared norm is 1 + ε with ε = O(h²) (q·q̇ = 0). 1/(1+ε) ≈ 1 − ε + ε²
+        // is exact to O(h⁶), below RK4's own error, and saves a division on
+        // the critical path of every stage.
+        let eps = qw * qw + qx * qx + qy * qy + qz * qz - 1.0;
+        let inv_m = self.inv_mass_per_kg;
+        let a = thrust * inv_m * (1.0 - eps + eps * eps);
+        let ax = 2.0 * (qx * qz + qw * qy) * a + env.external_force_n.x * inv_m;
+        let ay = 2.0 * (qy * qz - qw * qx) * a + env.external_force_n.y * inv_m;
+        let az = (qw * qw - qx * qx - qy * qy + qz * qz) * a + env.external_force_n.z * inv_m - env.gravity_mps2;
         // q̇ = ½ q ⊗ (0, ω)
-        let qd = q * Quaternion::from_parts(0.0, w) * 0.5;
-        let iw = self.inertia.component_mul(&w);
-        let wd = (wrench.torque_nm - w.cross(&iw)).component_mul(&self.inertia_inv);
-        let rotor_d = (rotor_cmd - rotor) * self.motor_rate_per_s;
-
-        let mut d = Packed::zeros();
-        d.fixed_rows_mut::<3>(0).copy_from(&s.fixed_rows::<3>(3));
-        d.fixed_rows_mut::<3>(3).copy_from(&accel);
-        d[6] = qd.w;
-        d[7] = qd.i;
-        d[8] = qd.j;
-        d[9] = qd.k;
-        d.fixed_rows_mut::<3>(10).copy_from(&wd);
-        d.fixed_rows_mut::<4>(13).copy_from(&rotor_d);
-        d
+        let dqw = -0.5 * (qx * wx + qy * wy + qz * wz);
+        let dqx = 0.5 * (qw * wx + qy * wz - qz * wy);
+        let dqy = 0.5 * (qw * wy + qz * wx - qx * wz);
+        let dqz = 0.5 * (qw * wz + qx * wy - qy * wx);
+        // Eq (3): ω̇ = I⁻¹(M − ω × Iω) for a diagonal inertia.
+        let (ix, iy, iz) = (self.inertia.x, self.inertia.y, self.inertia.z);
+        let dwx = (tx - (wy * iz * wz - wz * iy * wy)) * self.inertia_inv.x;
+        let dwy = (ty - (wz * ix * wx - wx * iz * wz)) * self.inertia_inv.y;
+        let dwz = (tz - (wx * iy * wy - wy * ix * wx)) * self.inertia_inv.z;
+        let k = self.motor_rate_per_s;
+        [
+            s[3],
+            s[4],
+            s[5],
+            ax,
+            ay,
+            az,
+            dqw,
+            dqx,
+            dqy,
+            dqz,
+            dwx,
+            dwy,
+            dwz,
+            (rotor_cmd[0] - s[13]) * k,
+            (rotor_cmd[1] - s[14]) * k,
+            (rotor_cmd[2] - s[15]) * k,
+            (rotor_cmd[3] - s[16]) * k,
+        ]
     }
 
     /// One RK4 step of `dt_s` with the rotor commands held (zero-order hold).
     pub fn step(&self, state: &State, rotor_cmd_radps: &Vector4<f64>, env: &Environment, dt_s: f64) -> State {
         let s = state.pack();
         let k1 = self.derivative(&s, rotor_cmd_radps, env);
-        let k2 = self.derivative(&(s + k1 * (0.5 * dt_s)), rotor_cmd_radps, env);
-        let k3 = self.derivative(&(s + k2 * (0.5 * dt_s)), rotor_cmd_radps, env);
-        let k4 = self.derivative(&(s + k3 * dt_s), rotor_cmd_radps, env);
-        State::unpack(&(s + (k1 + (k2 + k3) * 2.0 + k4) * (dt_s / 6.0)))
+        let k2 = self.derivative(&axpy(&s, &k1, 0.5 * dt_s), rotor_cmd_radps, env);
+        let k3 = self.derivative(&axpy(&s, &k2, 0.5 * dt_s), rotor_cmd_radps, env);
+        let k4 = self.derivative(&axpy(&s, &k3, dt_s), rotor_cmd_radps, env);
+        let mut next = [0.0; 17];
+        let h6 = dt_s / 6.0;
+        for i in 0..17 {
+            next[i] = s[i] + (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) * h6;
+        }
+        State::unpack(&next)
     }
 
     /// Angular momentum in the world frame.
