@@ -21,12 +21,18 @@ pub enum Command {
     Fly(FlyArgs),
     /// Find the baseline's limit speed scale on a course by search.
     Tune(TuneArgs),
+    /// Learn motion primitives for a course's turns or the standard catalog.
+    Train(TrainArgs),
+    /// Fly baseline and agent on the same nominal path and speed scale.
+    Compare(CompareArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Controller {
     /// The geometric tracking controller over the minimum-snap trajectory.
     Baseline,
+    /// The baseline plus learned primitives at the turns the library is confident about.
+    Agent,
 }
 
 #[derive(Debug, Args)]
@@ -57,6 +63,88 @@ pub struct FlyArgs {
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
+    /// The library of learned primitives (needed by `--controller agent`).
+    #[arg(long)]
+    pub library: Option<PathBuf>,
+    #[command(flatten)]
+    pub closure: ClosureArgs,
+}
+
+/// ε of the confidence switch (eq 17).
+#[derive(Debug, Args)]
+pub struct ClosureArgs {
+    /// ε_u: largest entry-speed difference to a stored state (m/s).
+    #[arg(long, default_value_t = 0.3, value_parser = parse_non_negative)]
+    pub epsilon_u: f64,
+    /// ε_λ: largest mean distance between shape curves (m).
+    #[arg(long, default_value_t = 0.05, value_parser = parse_non_negative)]
+    pub epsilon_lambda: f64,
+}
+
+#[derive(Debug, Args)]
+#[group(required = true, multiple = false, id = "training_set")]
+pub struct TrainingSet {
+    /// Learn the turns of this course (built-in name or file).
+    #[arg(long)]
+    pub course: Option<String>,
+    /// Learn a catalog of synthetic turns: `standard` (72 maneuvers).
+    #[arg(long, value_enum)]
+    pub catalog: Option<Catalog>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Catalog {
+    Standard,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub set: TrainingSet,
+    /// Where to write the library (JSON, the format in the README).
+    #[arg(long)]
+    pub library: PathBuf,
+    /// Episodes per maneuver (paper V-A: 200).
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub iterations: u32,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub threads: Option<u32>,
+    /// Airframe file (default: the FPV250).
+    #[arg(long)]
+    pub vehicle: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    pub course: CourseArgs,
+    #[arg(long)]
+    pub library: PathBuf,
+    /// Speed scale (default: the baseline's limit stored in the course).
+    #[arg(long, value_parser = parse_speed_scale, allow_hyphen_values = true)]
+    pub speed_scale: Option<f64>,
+    /// Also fly disturbance seeds 1..=K with each controller.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    pub seeds: u64,
+    #[command(flatten)]
+    pub closure: ClosureArgs,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A non-negative finite number.
+pub fn parse_non_negative(text: &str) -> Result<f64, String> {
+    let v: f64 = text.trim().parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a non-negative number, got {text}"))
+    }
 }
 
 #[derive(Debug, Args)]

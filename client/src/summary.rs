@@ -36,19 +36,28 @@ pub fn flight_summary(r: &FlightReport) -> String {
     if r.turns.is_empty() {
         return out;
     }
-    let _ = writeln!(out, "turn  entry_s  time_s  angle_deg  dz_m  entry_mps  authority");
+    let _ = writeln!(
+        out,
+        "turn  entry_s  time_s  angle_deg  dz_m  entry_mps  authority  confident"
+    );
     for t in &r.turns {
         let fmt = |v: Option<f64>| v.map_or("     -".to_string(), |v| format!("{v:>6.2}"));
         let _ = writeln!(
             out,
-            "{:>4}  {:>7}  {:>6}  {:>9.1}  {:>4.1}  {:>9.2}  {}",
+            "{:>4}  {:>7}  {:>6}  {:>9.1}  {:>4.1}  {:>9.2}  {:>9}  {}",
             t.index,
             fmt(t.entry_time_s),
             fmt(t.execution_time_s),
             t.turn_angle_deg,
             t.altitude_change_m,
             t.nominal_entry_speed_mps,
-            t.authority
+            t.authority,
+            match (&t.confident, t.decision.as_ref().and_then(|d| d.veto.as_ref())) {
+                (Some(true), Some(veto)) => format!("yes, vetoed: {veto}"),
+                (Some(true), None) => "yes".to_string(),
+                (Some(false), _) => "no".to_string(),
+                (None, _) => "-".to_string(),
+            }
         );
     }
     out

@@ -135,3 +135,107 @@ fn tune_finds_the_stored_limit() {
     );
     assert!(v["first_failure_scale"].as_f64().unwrap() > found);
 }
+
+#[test]
+fn train_fly_agent_and_compare_work_together() {
+    let dir = std::env::temp_dir().join(format!("swoop-train-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let lib = dir.join("lab.json");
+    let lib_s = lib.to_str().unwrap();
+    let out = swoop(&[
+        "train",
+        "--course",
+        "lab",
+        "--library",
+        lib_s,
+        "--iterations",
+        "20",
+        "--seed",
+        "4",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["maneuvers"], 3);
+    assert_eq!(v["episodes"], 60);
+    for key in ["positive_q_maneuvers", "wall_time_s", "primitives"] {
+        assert!(v.get(key).is_some(), "train summary lacks {key}");
+    }
+    let file: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&lib).unwrap()).unwrap();
+    assert_eq!(file["format"], "swoop-library");
+
+    let out = swoop(&[
+        "fly",
+        "--course",
+        "lab",
+        "--controller",
+        "agent",
+        "--library",
+        lib_s,
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["controller"], "agent");
+    for t in v["turns"].as_array().unwrap() {
+        assert!(t["confident"].is_boolean() && t["authority"].is_string(), "{t}");
+    }
+
+    let out = swoop(&[
+        "compare",
+        "--course",
+        "lab",
+        "--library",
+        lib_s,
+        "--seeds",
+        "2",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["course", "baseline", "agent", "improvement_pct", "turns", "seeds"] {
+        assert!(v.get(key).is_some(), "compare lacks {key}");
+    }
+    assert_eq!(v["seeds"].as_array().unwrap().len(), 2);
+    let turn = &v["turns"][0];
+    for key in [
+        "index",
+        "confident",
+        "baseline_time_s",
+        "agent_time_s",
+        "improvement_pct",
+    ] {
+        assert!(turn.get(key).is_some(), "compare turn lacks {key}");
+    }
+
+    // Bad input: agent without a library, a missing library, a malformed one.
+    let out = swoop(&["fly", "--course", "lab", "--controller", "agent"]);
+    assert!(
+        !out.status.success() && stderr(&out).contains("--library"),
+        "{}",
+        stderr(&out)
+    );
+    let out = swoop(&["compare", "--course", "lab", "--library", "/nonexistent.json"]);
+    assert!(
+        !out.status.success() && stderr(&out).contains("cannot read library"),
+        "{}",
+        stderr(&out)
+    );
+    std::fs::write(dir.join("bad.json"), "{\"format\": 1}").unwrap();
+    let out = swoop(&[
+        "compare",
+        "--course",
+        "lab",
+        "--library",
+        dir.join("bad.json").to_str().unwrap(),
+    ]);
+    assert!(
+        !out.status.success() && stderr(&out).contains("malformed library"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(stderr(&out).trim_end().lines().count(), 1);
+    let out = swoop(&["train", "--library", lib_s]);
+    assert!(!out.status.success(), "train without a training set");
+    std::fs::remove_dir_all(&dir).ok();
+}

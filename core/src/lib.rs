@@ -2,14 +2,18 @@
 //! A* + minimum-snap planning, the geometric tracking controller and whole-course
 //! missions. No I/O beyond reading data files, no async, deterministic given a seed.
 
+pub mod agent;
 pub mod bezier;
 pub mod control;
 pub mod course;
 pub mod dynamics;
 pub mod geometry;
+pub mod learning;
+pub mod library;
 pub mod maneuver;
 pub mod mission;
 pub mod planning;
+pub mod primitive;
 pub mod trajectory;
 pub mod vehicle;
 

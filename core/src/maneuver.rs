@@ -98,8 +98,11 @@ pub struct Maneuver {
     pub frame: CanonicalFrame,
     /// Nominal path from entry to exit, canonical frame, ~1 cm apart.
     pub path_m: Vec<Vector3<f64>>,
-    /// Nominal velocity at entry, canonical frame.
+    /// Nominal time of each path point, from 0 at entry.
+    pub path_time_s: Vec<f64>,
+    /// Nominal velocity and acceleration at entry, canonical frame.
     pub entry_velocity_mps: Vector3<f64>,
+    pub entry_acceleration_mps2: Vector3<f64>,
     /// How long the nominal trajectory takes from entry to exit.
     pub nominal_duration_s: f64,
 }
@@ -109,13 +112,15 @@ impl Maneuver {
         *self.path_m.last().expect("a maneuver path is never empty")
     }
 
-    /// A maneuver from nominal path samples given in the world frame.
+    /// A maneuver from nominal path samples given in the world frame, with
+    /// the nominal time of each (any origin).
     pub fn from_world_path(
         points: &[Vector3<f64>],
+        times_s: &[f64],
         entry_velocity_mps: Vector3<f64>,
-        nominal_duration_s: f64,
+        entry_acceleration_mps2: Vector3<f64>,
     ) -> Option<Maneuver> {
-        if points.len() < SHAPE_POINTS {
+        if points.len() < SHAPE_POINTS || times_s.len() != points.len() {
             return None;
         }
         let origin = points[0];
@@ -138,6 +143,7 @@ impl Maneuver {
         let curve = fit(&path_m, SHAPE_POINTS - 1).ok()?;
         let mut shape_m = [Vector3::zeros(); SHAPE_POINTS];
         shape_m.copy_from_slice(&curve.control_points);
+        let t0 = times_s[0];
         Some(Maneuver {
             state: ManeuverState {
                 entry_speed_mps: entry_velocity_mps.norm(),
@@ -145,23 +151,23 @@ impl Maneuver {
             },
             frame,
             entry_velocity_mps: frame.vector_to_local(&entry_velocity_mps),
+            entry_acceleration_mps2: frame.vector_to_local(&entry_acceleration_mps2),
             path_m,
-            nominal_duration_s,
+            path_time_s: times_s.iter().map(|t| t - t0).collect(),
+            nominal_duration_s: times_s[times_s.len() - 1] - t0,
         })
     }
 
     /// The maneuver of one turn of a planned mission.
     pub fn of_turn(mission: &Mission, turn: &Turn) -> Option<Maneuver> {
-        let pts: Vec<Vector3<f64>> = mission
-            .path
-            .points()
-            .iter()
-            .zip(mission.path.arcs())
-            .filter(|(_, s)| **s >= turn.entry_arc_m && **s <= turn.exit_arc_m)
-            .map(|(p, _)| *p)
+        let path = &mission.path;
+        let inside: Vec<usize> = (0..path.points().len())
+            .filter(|i| (turn.entry_arc_m..=turn.exit_arc_m).contains(&path.arcs()[*i]))
             .collect();
-        let v = mission.plan.trajectory.sample(turn.entry_ref_time_s).vel;
-        Maneuver::from_world_path(&pts, v, turn.exit_ref_time_s - turn.entry_ref_time_s)
+        let pts: Vec<Vector3<f64>> = inside.iter().map(|i| path.points()[*i]).collect();
+        let times: Vec<f64> = inside.iter().map(|i| path.times()[*i]).collect();
+        let entry = mission.plan.trajectory.sample(*times.first()?);
+        Maneuver::from_world_path(&pts, &times, entry.vel, entry.acc)
     }
 }
 
@@ -179,15 +185,19 @@ mod tests {
             .collect()
     }
 
+    fn times(p: &[Vector3<f64>]) -> Vec<f64> {
+        (0..p.len()).map(|i| i as f64 * 0.01).collect()
+    }
+
     #[test]
     fn canonical_state_is_invariant_to_translating_and_yawing_the_turn() {
         let base = arc(1.0, 1.5, 0.5);
         let v = Vector3::new(1.5, 0.0, 0.3);
-        let a = Maneuver::from_world_path(&base, v, 1.0).unwrap();
+        let a = Maneuver::from_world_path(&base, &times(&base), v, Vector3::zeros()).unwrap();
         let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), 2.3);
         let shift = Vector3::new(12.0, -4.0, 1.0);
         let moved: Vec<Vector3<f64>> = base.iter().map(|p| rot * p + shift).collect();
-        let b = Maneuver::from_world_path(&moved, rot * v, 1.0).unwrap();
+        let b = Maneuver::from_world_path(&moved, &times(&moved), rot * v, Vector3::zeros()).unwrap();
         let d = a.state.distance(&b.state, DEFAULT_CLOSURE_SAMPLES);
         assert!(d.du_mps < 1e-12 && d.dlambda_m < 1e-9, "{d:?}");
         assert!(a.state.shape_m[0].norm() < 1e-12, "starts at the origin");
@@ -195,10 +205,11 @@ mod tests {
 
     #[test]
     fn closure_is_symmetric_and_zero_on_identical_curves() {
-        let a = Maneuver::from_world_path(&arc(1.0, 1.5, 0.0), Vector3::x(), 1.0)
+        let (p, q) = (arc(1.0, 1.5, 0.0), arc(1.2, 1.2, 0.4));
+        let a = Maneuver::from_world_path(&p, &times(&p), Vector3::x(), Vector3::zeros())
             .unwrap()
             .state;
-        let b = Maneuver::from_world_path(&arc(1.2, 1.2, 0.4), Vector3::x() * 1.4, 1.0)
+        let b = Maneuver::from_world_path(&q, &times(&q), Vector3::x() * 1.4, Vector3::zeros())
             .unwrap()
             .state;
         assert_eq!(
@@ -214,7 +225,8 @@ mod tests {
 
     #[test]
     fn a_left_turn_has_a_positive_angle() {
-        let m = Maneuver::from_world_path(&arc(1.0, 1.5, 0.3), Vector3::x(), 1.0).unwrap();
+        let p = arc(1.0, 1.5, 0.3);
+        let m = Maneuver::from_world_path(&p, &times(&p), Vector3::x(), Vector3::zeros()).unwrap();
         assert!(
             (m.state.turn_angle_deg() - 1.5f64.to_degrees()).abs() < 5.0,
             "{}",

@@ -2,7 +2,7 @@
 //! limit on each: the stored speed scale completes, ~10% faster does not.
 
 use swoop_core::course::Course;
-use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig};
+use swoop_core::mission::{fly, BaselinePilot, FlightOptions, LimitSearch, Mission, MissionConfig};
 use swoop_core::vehicle::Vehicle;
 
 fn mission(name: &str) -> Mission {
@@ -15,19 +15,33 @@ fn mission(name: &str) -> Mission {
     Mission::plan(&course, &Vehicle::fpv250(), scale, &MissionConfig::default()).unwrap()
 }
 
+/// The flights that define "completes without a crash" for the limit search:
+/// the nominal one and disturbance seeds 1–5 (`LimitSearch::default().seeds`).
+fn all_succeed(m: &Mission) -> Result<(), String> {
+    for seed in LimitSearch::default().seeds {
+        let (r, _) = fly(
+            m,
+            &mut BaselinePilot::new(m),
+            &FlightOptions {
+                seed,
+                ..FlightOptions::default()
+            },
+        );
+        if !r.succeeded() {
+            return Err(format!("seed {seed:?}: {:?}", r.crash_reason));
+        }
+    }
+    Ok(())
+}
+
 fn assert_at_limit(name: &str) {
     let m = mission(name);
-    let (at_limit, _) = fly(&m, &mut BaselinePilot::new(&m), &FlightOptions::default());
-    assert!(
-        at_limit.succeeded(),
-        "{name} at its limit {}: {:?}",
-        m.speed_scale,
-        at_limit.crash_reason
-    );
+    if let Err(why) = all_succeed(&m) {
+        panic!("{name} fails at its stored limit {}: {why}", m.speed_scale);
+    }
     let faster = m.at_speed_scale(m.speed_scale * 1.1).unwrap();
-    let (over, _) = fly(&faster, &mut BaselinePilot::new(&faster), &FlightOptions::default());
     assert!(
-        !over.succeeded(),
+        all_succeed(&faster).is_err(),
         "{name} still completes 10% above its limit ({})",
         faster.speed_scale
     );

@@ -1,11 +1,12 @@
 //! `swoop fly`: one flight of one controller over one course.
 
-use super::load;
+use super::{closure, load, load_library};
 use crate::args::{Controller, FlyArgs};
 use crate::output::{emit, emit_json};
 use crate::summary::flight_summary;
 use anyhow::{Context, Result};
 use std::io::{BufWriter, Write};
+use swoop_core::agent::AgentPilot;
 use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig, TraceRow};
 
 pub fn run(args: FlyArgs) -> Result<()> {
@@ -20,14 +21,24 @@ pub fn run(args: FlyArgs) -> Result<()> {
         }
         None => None,
     };
+    let library = match (args.controller, &args.library) {
+        (Controller::Agent, Some(path)) => Some(load_library(path)?),
+        (Controller::Agent, None) => anyhow::bail!("--controller agent needs --library FILE"),
+        (Controller::Baseline, _) => None,
+    };
     let mission = Mission::plan(&course, &vehicle, speed_scale, &MissionConfig::default())?;
     let options = FlightOptions {
         seed: args.seed,
         record_trace: trace_file.is_some(),
         ..FlightOptions::default()
     };
-    let (report, trace) = match args.controller {
-        Controller::Baseline => fly(&mission, &mut BaselinePilot::new(&mission), &options),
+    let (report, trace) = match &library {
+        Some(library) => fly(
+            &mission,
+            &mut AgentPilot::new(&mission, library, &closure(&args.closure)),
+            &options,
+        ),
+        None => fly(&mission, &mut BaselinePilot::new(&mission), &options),
     };
     if let (Some(file), Some(path)) = (trace_file, &args.trace) {
         write_trace(file, &trace).with_context(|| format!("writing trace file {}", path.display()))?;

@@ -16,8 +16,14 @@ pub fn run(args: TuneArgs) -> Result<()> {
     let result = find_speed_limit(&mission, &search, &FlightOptions::default())?;
     let found_by = format!(
         "swoop tune --course {} --write: geometric scan from {} by x{} until the first failure, then {} bisections; \
-         nominal flight (no disturbance); first failure at {:.4}",
-        course.name, search.start_scale, search.growth, search.bisections, result.first_failure_scale
+         a scale succeeds if the nominal flight and disturbance seeds 1-{} all complete without a crash; \
+         first failure at {:.4}",
+        course.name,
+        search.start_scale,
+        search.growth,
+        search.bisections,
+        search.seeds.iter().flatten().max().copied().unwrap_or(0),
+        result.first_failure_scale
     );
     if args.write {
         let path = store_baseline_limit(&args.course.course, result.speed_scale, &found_by)?;

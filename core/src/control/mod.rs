@@ -3,6 +3,8 @@
 
 mod attitude;
 mod geometric;
+mod primitive_flyer;
 
 pub use attitude::{attitude_torque, AttitudeGains};
 pub use geometric::{GeometricController, GeometricGains, Reference};
+pub use primitive_flyer::PrimitiveFlyer;

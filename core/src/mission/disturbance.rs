@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Magnitudes of the disturbances a seed draws.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DisturbanceLevel {
     /// Actual mass is nominal × (1 ± this), unknown to the controller.
     pub mass_fraction: f64,
@@ -21,6 +21,10 @@ pub struct DisturbanceLevel {
     pub velocity_noise_mps: f64,
     /// Uniform jitter of the initial position on each axis.
     pub initial_jitter_m: f64,
+    /// Initial speed is nominal × (1 ± this) (used by learning episodes,
+    /// whose vehicle enters a turn at speed rather than from rest).
+    #[serde(default)]
+    pub initial_speed_fraction: f64,
 }
 
 impl Default for DisturbanceLevel {
@@ -32,6 +36,7 @@ impl Default for DisturbanceLevel {
             position_noise_m: 0.003,
             velocity_noise_mps: 0.01,
             initial_jitter_m: 0.02,
+            initial_speed_fraction: 0.0,
         }
     }
 }
@@ -43,6 +48,7 @@ pub struct Disturbance {
     level: DisturbanceLevel,
     pub mass_scale: f64,
     pub initial_offset_m: Vector3<f64>,
+    pub initial_speed_scale: f64,
     gust_prev_n: Vector3<f64>,
     gust_next_n: Vector3<f64>,
     gust_t0_s: f64,
@@ -58,11 +64,13 @@ impl Disturbance {
             rng.random_range(-1.0..=1.0) * j,
             rng.random_range(-1.0..=1.0) * j,
         );
+        let initial_speed_scale = 1.0 + rng.random_range(-1.0..=1.0) * level.initial_speed_fraction;
         let mut d = Self {
             rng,
             level,
             mass_scale,
             initial_offset_m,
+            initial_speed_scale,
             gust_prev_n: Vector3::zeros(),
             gust_next_n: Vector3::zeros(),
             gust_t0_s: 0.0,

@@ -20,7 +20,9 @@ pub struct FlightOptions {
     /// The flight is complete once the vehicle is this close to the goal.
     pub goal_tolerance_m: f64,
     /// Deviation from the nominal path beyond this is a crash: the vehicle is
-    /// no longer flying the planned course.
+    /// no longer flying the planned course. 0.5 m is about the clearance the
+    /// planner keeps from walls (collision radius 0.2 m + margin 0.15 m, plus
+    /// half a corridor voxel): past it, a corridor wall is a matter of luck.
     pub max_deviation_m: f64,
     /// Give up (not completed, not crashed) this long after the nominal end.
     pub timeout_margin_s: f64,
@@ -37,7 +39,7 @@ impl Default for FlightOptions {
             physics_dt_s: 1e-3,
             control_every_steps: 4,
             goal_tolerance_m: 0.25,
-            max_deviation_m: 1.0,
+            max_deviation_m: 0.5,
             timeout_margin_s: 10.0,
             seed: None,
             disturbance: DisturbanceLevel::default(),
@@ -96,11 +98,17 @@ w1_cmd_radps,w2_cmd_radps,w3_cmd_radps,w4_cmd_radps,w1_radps,w2_radps,w3_radps,w
     }
 }
 
-fn check_crash(mission: &Mission, p: &Vector3<f64>) -> Option<CrashReason> {
+/// A crash at `p`: out of the bounds, into an obstacle, or a diverged state.
+pub fn check_crash(mission: &Mission, p: &Vector3<f64>) -> Option<CrashReason> {
+    check_crash_with_margin(mission, p, 0.0)
+}
+
+/// [`check_crash`] with the collision sphere grown by `margin_m`.
+pub fn check_crash_with_margin(mission: &Mission, p: &Vector3<f64>, margin_m: f64) -> Option<CrashReason> {
     if !p.iter().all(|c| c.is_finite()) {
         return Some(CrashReason::Diverged);
     }
-    let r = mission.vehicle.collision_radius_m;
+    let r = mission.vehicle.collision_radius_m + margin_m;
     let b = &mission.course.bounds;
     if (0..3).any(|i| p[i] < b.min[i] + r || p[i] > b.max[i] - r) {
         return Some(CrashReason::OutOfBounds {
@@ -230,6 +238,8 @@ pub fn fly(mission: &Mission, pilot: &mut dyn Pilot, options: &FlightOptions) ->
             altitude_change_m: turn.altitude_change_m,
             nominal_entry_speed_mps: mission.plan.trajectory.sample(turn.entry_ref_time_s).vel.norm(),
             authority: entry_authority[k].as_str().to_string(),
+            confident: pilot.turn_decision(k).map(|d| d.confident),
+            decision: pilot.turn_decision(k),
         })
         .collect();
     let report = FlightReport {

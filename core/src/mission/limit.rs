@@ -16,6 +16,10 @@ pub struct LimitSearch {
     pub bisections: usize,
     /// Stop scanning here even if the baseline still succeeds.
     pub max_scale: f64,
+    /// A scale succeeds only if every one of these flights does: the nominal
+    /// flight (`None`) and seeded disturbed ones. A limit that one gust or a
+    /// few millimetres of sensor noise breaks is not one to compare against.
+    pub seeds: Vec<Option<u64>>,
 }
 
 impl Default for LimitSearch {
@@ -25,6 +29,7 @@ impl Default for LimitSearch {
             growth: 1.1,
             bisections: 7,
             max_scale: 20.0,
+            seeds: std::iter::once(None).chain((1..=5).map(Some)).collect(),
         }
     }
 }
@@ -93,14 +98,39 @@ pub fn find_speed_limit(
     let mut trials = Vec::new();
     let attempt = |scale: f64, trials: &mut Vec<Trial>| -> Result<bool, MissionError> {
         let m = mission.at_speed_scale(scale)?;
-        let (report, _) = fly(&m, &mut BaselinePilot::new(&m), options);
+        let mut nominal = None;
+        let mut failure = None;
+        for seed in &search.seeds {
+            let (report, _) = fly(
+                &m,
+                &mut BaselinePilot::new(&m),
+                &FlightOptions {
+                    seed: *seed,
+                    ..options.clone()
+                },
+            );
+            if seed.is_none() {
+                nominal = report.navigation_time_s;
+            }
+            if !report.succeeded() {
+                let why = report
+                    .crash_reason
+                    .clone()
+                    .unwrap_or_else(|| "did not reach the goal".into());
+                failure = Some(match seed {
+                    Some(s) => format!("seed {s}: {why}"),
+                    None => why,
+                });
+                break;
+            }
+        }
         trials.push(Trial {
             speed_scale: scale,
-            succeeded: report.succeeded(),
-            navigation_time_s: report.navigation_time_s,
-            crash_reason: report.crash_reason.clone(),
+            succeeded: failure.is_none(),
+            navigation_time_s: nominal,
+            crash_reason: failure.clone(),
         });
-        Ok(report.succeeded())
+        Ok(failure.is_none())
     };
     let mut lo = search.start_scale;
     if !attempt(lo, &mut trials)? {

@@ -12,7 +12,7 @@ mod setup;
 mod turns;
 
 pub use disturbance::{Disturbance, DisturbanceLevel};
-pub use flight::{fly, FlightOptions, TraceRow};
+pub use flight::{check_crash, check_crash_with_margin, fly, FlightOptions, TraceRow};
 pub use limit::{find_speed_limit, LimitSearch, LimitSearchResult};
 pub use path::{NominalPath, PathTracker, PATH_SPACING_M};
 pub use pilot::{Authority, BaselinePilot, Command, Pilot};

@@ -64,6 +64,11 @@ impl NominalPath {
         &self.arc_m
     }
 
+    /// Reference time at each point.
+    pub fn times(&self) -> &[f64] {
+        &self.time_s
+    }
+
     fn index_at_arc(&self, s_m: f64) -> usize {
         self.arc_m.partition_point(|a| *a < s_m).min(self.points.len() - 1)
     }
@@ -114,20 +119,39 @@ impl PathTracker {
         Self { segment: 0 }
     }
 
+    /// A tracker that starts its search at arc length `s_m` of `path`.
+    pub fn at_arc(path: &NominalPath, s_m: f64) -> Self {
+        Self {
+            segment: path.index_at_arc(s_m).saturating_sub(1),
+        }
+    }
+
     /// Distance from `p` to the path and the arc length of the nearest point.
     pub fn update(&mut self, path: &NominalPath, p: &Vector3<f64>) -> (f64, f64) {
-        let n = path.points.len();
+        let (d, i, f) = self.nearest(&path.points, p);
+        let s = if path.points.len() < 2 {
+            0.0
+        } else {
+            path.arc_m[i] + f * (path.arc_m[i + 1] - path.arc_m[i])
+        };
+        (d, s)
+    }
+
+    /// Nearest point of a polyline sampled every [`PATH_SPACING_M`] or so:
+    /// (distance, segment index, fraction along the segment).
+    pub fn nearest(&mut self, points: &[Vector3<f64>], p: &Vector3<f64>) -> (f64, usize, f64) {
+        let n = points.len();
         if n < 2 {
-            return ((p - path.points[0]).norm(), 0.0);
+            return (points.first().map_or(f64::INFINITY, |q| (p - q).norm()), 0, 0.0);
         }
         let back = (WINDOW_BACK_M / PATH_SPACING_M) as usize;
         let ahead = (WINDOW_AHEAD_M / PATH_SPACING_M) as usize;
-        let lo = self.segment.saturating_sub(back);
+        let lo = self.segment.saturating_sub(back).min(n - 2);
         let hi = (self.segment + ahead).min(n - 2);
-        let mut best = (f64::INFINITY, 0.0, self.segment);
+        let mut best = (f64::INFINITY, self.segment.min(n - 2), 0.0);
         for i in lo..=hi {
-            let a = path.points[i];
-            let ab = path.points[i + 1] - a;
+            let a = points[i];
+            let ab = points[i + 1] - a;
             let len2 = ab.norm_squared();
             let f = if len2 > 0.0 {
                 ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
@@ -136,11 +160,10 @@ impl PathTracker {
             };
             let d = (a + ab * f - p).norm();
             if d < best.0 {
-                let s = path.arc_m[i] + f * (path.arc_m[i + 1] - path.arc_m[i]);
-                best = (d, s, i);
+                best = (d, i, f);
             }
         }
-        self.segment = best.2;
-        (best.0, best.1)
+        self.segment = best.1;
+        best
     }
 }

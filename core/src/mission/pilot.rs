@@ -38,6 +38,11 @@ pub trait Pilot {
     fn controller_name(&self) -> &str;
     /// Called once per control period with the time and the state estimate.
     fn command(&mut self, mission: &Mission, t_s: f64, estimate: &State) -> Command;
+
+    /// The switch's decision for a turn, for pilots that have one.
+    fn turn_decision(&self, _turn_index: usize) -> Option<crate::library::Decision> {
+        None
+    }
 }
 
 /// The geometric tracking controller over the minimum-snap trajectory.

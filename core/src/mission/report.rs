@@ -56,6 +56,12 @@ pub struct TurnReport {
     pub nominal_entry_speed_mps: f64,
     /// Which controller had authority when the vehicle entered the turn.
     pub authority: String,
+    /// The confidence switch's verdict (agent only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub confident: Option<bool>,
+    /// Why: the stored state used, its distance, Q and visits (agent only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decision: Option<crate::library::Decision>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -173,9 +173,7 @@ impl OpenList {
         if queue.is_empty() {
             self.heads.push(Reverse((f, q)));
         }
-        debug_assert!(queue
-            .back()
-            .map_or(true, |&(last, _)| last <= f && (q != 0 || last == f)));
+        debug_assert!(queue.back().is_none_or(|&(last, _)| last <= f && (q != 0 || last == f)));
         queue.push_back((f, id));
     }
 

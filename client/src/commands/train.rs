@@ -1,0 +1,97 @@
+//! `swoop train`: learn primitives for a training set and write the library.
+
+use super::load_vehicle;
+use crate::args::{Catalog, TrainArgs};
+use crate::output::{emit, emit_json};
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+use swoop_core::course::Course;
+use swoop_core::dynamics::Quadrotor;
+use swoop_core::learning::{course_turns, standard_catalog, train_all, LearningConfig};
+use swoop_core::mission::{Mission, MissionConfig};
+
+#[derive(Serialize)]
+struct TrainSummary {
+    training_set: String,
+    library: String,
+    maneuvers: usize,
+    episodes: u64,
+    primitives: usize,
+    positive_q_maneuvers: usize,
+    iterations: u32,
+    seed: u64,
+    threads: usize,
+    wall_time_s: f64,
+}
+
+pub fn run(args: TrainArgs) -> Result<()> {
+    let vehicle = load_vehicle(&args.vehicle)?;
+    let (name, set) = match (&args.set.course, args.set.catalog) {
+        (Some(course), _) => {
+            let course = Course::load(course)?;
+            let scale = Mission::default_speed_scale(&course);
+            let mission = Mission::plan(&course, &vehicle, scale, &MissionConfig::default())?;
+            (
+                format!("turns of {} at speed scale {scale}", course.name),
+                course_turns(&mission),
+            )
+        }
+        (None, Some(Catalog::Standard)) => ("standard catalog".to_string(), standard_catalog(&vehicle)?),
+        (None, None) => unreachable!("clap requires --course or --catalog"),
+    };
+    // Fail on an unwritable path before spending the training time.
+    std::fs::write(&args.library, b"").with_context(|| format!("cannot write library {}", args.library.display()))?;
+    let threads = args.threads.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |t| t as usize,
+    );
+    let config = LearningConfig {
+        iterations: args.iterations as usize,
+        ..LearningConfig::default()
+    };
+    let bar = ProgressBar::new(set.len() as u64);
+    bar.set_draw_target(ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("training {bar:40} {pos}/{len} maneuvers {elapsed_precise}")
+            .expect("a valid template"),
+    );
+    let started = std::time::Instant::now();
+    let library = train_all(&Quadrotor::new(vehicle), &set, &config, args.seed, threads, &|done| {
+        bar.set_position(done as u64)
+    });
+    bar.finish_and_clear();
+    let wall_time_s = started.elapsed().as_secs_f64();
+    library.save(&args.library)?;
+    let summary = TrainSummary {
+        training_set: name,
+        library: args.library.display().to_string(),
+        maneuvers: library.maneuvers.len(),
+        episodes: library.maneuvers.iter().map(|m| m.episodes()).sum(),
+        primitives: library.primitive_count(),
+        positive_q_maneuvers: library
+            .maneuvers
+            .iter()
+            .filter(|m| m.actions.iter().any(|a| a.q > 0.0))
+            .count(),
+        iterations: args.iterations,
+        seed: args.seed,
+        threads,
+        wall_time_s,
+    };
+    if args.json {
+        emit_json(&summary)
+    } else {
+        emit(&format!(
+            "trained {} ({} maneuvers, {} episodes, {} with a positive-Q primitive) in {:.2} s on {} threads; wrote {}\n",
+            summary.training_set,
+            summary.maneuvers,
+            summary.episodes,
+            summary.positive_q_maneuvers,
+            wall_time_s,
+            threads,
+            summary.library
+        ))
+        .map_err(Into::into)
+    }
+}

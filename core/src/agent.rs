@@ -1,0 +1,231 @@
+//! The agent (paper IV-C): fly the nominal trajectory with the geometric
+//! controller; at each turn the library is confident about (eq 14), hand
+//! authority to the best learned primitive; when it ends, hand authority back
+//! at the local goal, with the rest of the reference shifted in time.
+
+use crate::control::PrimitiveFlyer;
+use crate::dynamics::{allocate, State};
+use crate::library::{Closure, Decision, PrimitiveSource};
+use crate::maneuver::Maneuver;
+use crate::mission::{check_crash_with_margin, Authority, BaselinePilot, Command, Mission, PathTracker, Pilot};
+use nalgebra::Vector3;
+
+/// A primitive in flight.
+#[derive(Debug, Clone)]
+struct Active {
+    turn: usize,
+    flyer: PrimitiveFlyer,
+    started_s: f64,
+    maneuver: Maneuver,
+}
+
+/// A vehicle further than this from a turn's entry point is not in the
+/// state the primitive was learned from (it starts at the entry point), so
+/// the switch leaves the turn to the geometric controller.
+pub const ENTRY_POSITION_TOLERANCE_M: f64 = 0.15;
+
+/// The rollout before a hand-over simulates this long past the primitive's end.
+pub const ROLLOUT_RECOVERY_S: f64 = 0.8;
+/// Largest predicted deviation from the path the rollout accepts (a margin
+/// under the flight's 0.5 m crash bound for what the prediction cannot know:
+/// gusts, noise, the mass error).
+pub const ROLLOUT_MAX_DEVIATION_M: f64 = 0.3;
+/// Clearance beyond the collision radius the predicted flight must keep.
+pub const ROLLOUT_CLEARANCE_M: f64 = 0.05;
+
+#[derive(Clone)]
+pub struct AgentPilot<'a> {
+    baseline: BaselinePilot,
+    source: &'a dyn PrimitiveSource,
+    closure: Closure,
+    /// The decision of each turn, made online as the vehicle enters it: the
+    /// shape comes from the nominal path, u is the vehicle's speed then
+    /// (eq 8: "the state of the quadcopter right before the maneuver").
+    decisions: Vec<Option<Decision>>,
+    maneuvers: Vec<Option<Maneuver>>,
+    tracker: PathTracker,
+    /// Reference time = flight time − shift; grows by what each primitive saves.
+    shift_s: f64,
+    next_turn: usize,
+    active: Option<Active>,
+}
+
+fn not_confident() -> Decision {
+    Decision {
+        confident: false,
+        maneuver_index: None,
+        maneuver_label: None,
+        distance: None,
+        q: None,
+        visits: None,
+        primitive: None,
+        veto: None,
+    }
+}
+
+impl<'a> AgentPilot<'a> {
+    pub fn new(mission: &Mission, source: &'a dyn PrimitiveSource, closure: &Closure) -> Self {
+        let maneuvers: Vec<Option<Maneuver>> = mission.turns.iter().map(|t| Maneuver::of_turn(mission, t)).collect();
+        Self {
+            baseline: BaselinePilot::new(mission),
+            source,
+            closure: *closure,
+            decisions: vec![None; maneuvers.len()],
+            maneuvers,
+            tracker: PathTracker::new(),
+            shift_s: 0.0,
+            next_turn: 0,
+            active: None,
+        }
+    }
+
+    pub fn decisions(&self) -> &[Option<Decision>] {
+        &self.decisions
+    }
+
+    /// The switch at turn `k`, for a vehicle in `estimate` at its entry.
+    fn decide(&self, k: usize, estimate: &State) -> Decision {
+        let Some(m) = &self.maneuvers[k] else {
+            return not_confident();
+        };
+        let mut query = m.state.clone();
+        query.entry_speed_mps = estimate.velocity_mps.norm();
+        let mut decision = self.source.decide(&query, &self.closure);
+        let offset = (estimate.position_m - m.frame.origin_m).norm();
+        if offset > ENTRY_POSITION_TOLERANCE_M {
+            decision.confident = false;
+            decision.primitive = None;
+            decision.veto = Some(format!("vehicle {offset:.2} m from the entry point"));
+        }
+        decision
+    }
+
+    /// The safety check before taking authority: simulate the primitive from
+    /// the current estimate and then the geometric controller's recovery on
+    /// the shifted reference, in the real course (the learning world had no
+    /// obstacles). `Err` says why the turn stays with the baseline.
+    fn rollout(
+        &self,
+        mission: &Mission,
+        k: usize,
+        estimate: &State,
+        t_s: f64,
+        flyer: &PrimitiveFlyer,
+    ) -> Result<(), String> {
+        let turn = &mission.turns[k];
+        let dt = 1e-3;
+        let every = 4;
+        let duration = flyer.duration_s();
+        let shift = t_s + duration - turn.exit_ref_time_s;
+        let mut pilot = self.baseline.clone();
+        let mut tracker = PathTracker::at_arc(&mission.path, turn.entry_arc_m);
+        let mut state = *estimate;
+        let mut cmd = nalgebra::Vector4::zeros();
+        let steps = ((duration + ROLLOUT_RECOVERY_S) / dt).round() as usize;
+        for step in 0..steps {
+            let tau = step as f64 * dt;
+            if step % every == 0 {
+                cmd = if tau < duration {
+                    allocate(&mission.vehicle, &flyer.wrench(tau, &state))
+                } else {
+                    let reference = pilot.reference(mission, t_s + tau - shift);
+                    pilot.track(mission, &state, &reference)
+                };
+                let (deviation, _) = tracker.update(&mission.path, &state.position_m);
+                if deviation > ROLLOUT_MAX_DEVIATION_M {
+                    return Err(format!("rollout deviates {deviation:.2} m from the path"));
+                }
+            }
+            if let Some(crash) = check_crash_with_margin(mission, &state.position_m, ROLLOUT_CLEARANCE_M) {
+                return Err(format!("rollout predicts {crash}"));
+            }
+            state = mission
+                .quad
+                .step(&state, &cmd, &crate::dynamics::Environment::default(), dt);
+        }
+        Ok(())
+    }
+}
+
+impl Pilot for AgentPilot<'_> {
+    fn controller_name(&self) -> &str {
+        "agent"
+    }
+
+    fn turn_decision(&self, turn_index: usize) -> Option<Decision> {
+        Some(
+            self.decisions
+                .get(turn_index)
+                .cloned()
+                .flatten()
+                .unwrap_or_else(not_confident),
+        )
+    }
+
+    fn command(&mut self, mission: &Mission, t_s: f64, estimate: &State) -> Command {
+        let (_, progress_m) = self.tracker.update(&mission.path, &estimate.position_m);
+        if let Some(active) = &self.active {
+            let tau = t_s - active.started_s;
+            if tau < active.flyer.duration_s() {
+                let wrench = active.flyer.wrench(tau, estimate);
+                let m = &active.maneuver;
+                let fraction = tau / active.flyer.duration_s();
+                let i = ((m.path_m.len() - 1) as f64 * fraction) as usize;
+                return Command {
+                    rotor_radps: allocate(&mission.vehicle, &wrench),
+                    reference_m: m.frame.to_world(&m.path_m[i]),
+                    authority: Authority::Primitive,
+                };
+            }
+            // Hand back at the local goal: the reference resumes there now.
+            self.shift_s = t_s - mission.turns[active.turn].exit_ref_time_s;
+            self.active = None;
+        }
+        while self.next_turn < mission.turns.len() && progress_m >= mission.turns[self.next_turn].entry_arc_m {
+            let k = self.next_turn;
+            self.next_turn += 1;
+            let turn = &mission.turns[k];
+            // A turn passed while a previous primitive flew is left to the baseline.
+            if progress_m > turn.exit_arc_m - 0.5 * (turn.exit_arc_m - turn.entry_arc_m) {
+                continue;
+            }
+            let mut decision = self.decide(k, estimate);
+            let primitive = decision.primitive.clone();
+            if let (Some(primitive), Some(m)) = (primitive, &self.maneuvers[k]) {
+                let flyer = PrimitiveFlyer::new(
+                    &mission.vehicle,
+                    primitive,
+                    m.frame.heading_rad,
+                    m.frame.origin_m.z,
+                    m.state.curve(),
+                );
+                if let Err(why) = self.rollout(mission, k, estimate, t_s, &flyer) {
+                    decision.veto = Some(why);
+                    self.decisions[k] = Some(decision);
+                    continue;
+                }
+                self.decisions[k] = Some(decision);
+                let wrench = flyer.wrench(0.0, estimate);
+                let reference_m = m.frame.to_world(&Vector3::zeros());
+                self.active = Some(Active {
+                    turn: k,
+                    flyer,
+                    started_s: t_s,
+                    maneuver: m.clone(),
+                });
+                return Command {
+                    rotor_radps: allocate(&mission.vehicle, &wrench),
+                    reference_m,
+                    authority: Authority::Primitive,
+                };
+            }
+            self.decisions[k] = Some(decision);
+        }
+        let reference = self.baseline.reference(mission, t_s - self.shift_s);
+        Command {
+            rotor_radps: self.baseline.track(mission, estimate, &reference),
+            reference_m: reference.flat.pos,
+            authority: Authority::Geometric,
+        }
+    }
+}

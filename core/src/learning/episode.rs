@@ -1,0 +1,125 @@
+//! One episode: fly one primitive through one maneuver from its entry state,
+//! in an obstacle-free world, and measure T, σ and δ (paper IV-B).
+
+use super::reward::EpisodeMeasure;
+use crate::control::PrimitiveFlyer;
+use crate::dynamics::{allocate, Environment, Quadrotor, State};
+use crate::maneuver::Maneuver;
+use crate::mission::{Disturbance, PathTracker};
+use crate::primitive::Primitive;
+use crate::vehicle::STANDARD_GRAVITY_MPS2;
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeConfig {
+    /// The same rates as a mission flight: 1 kHz physics, 250 Hz control.
+    pub physics_dt_s: f64,
+    pub control_every_steps: usize,
+    /// Leaving the maneuver's path by more than this ends the episode as a crash.
+    pub max_deviation_m: f64,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            physics_dt_s: 1e-3,
+            control_every_steps: 4,
+            max_deviation_m: 1.0,
+        }
+    }
+}
+
+/// Attitude that produces acceleration `acc` (canonical or world frame) with
+/// heading `yaw_rad`: the flatness map the geometric controller also uses.
+pub fn attitude_for(acc: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
+    let b3 = (acc + Vector3::z() * STANDARD_GRAVITY_MPS2).normalize();
+    let heading = Vector3::new(yaw_rad.cos(), yaw_rad.sin(), 0.0);
+    let b2 = b3.cross(&heading).normalize();
+    let b1 = b2.cross(&b3);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[b1, b2, b3])))
+}
+
+/// The vehicle as it enters the maneuver on the nominal trajectory, in the
+/// canonical frame: at the origin, with the nominal velocity, tilted for the
+/// nominal acceleration, rotors carrying the thrust that needs.
+pub fn entry_state(quad: &Quadrotor, maneuver: &Maneuver) -> State {
+    let v = &quad.vehicle;
+    let acc = maneuver.entry_acceleration_mps2;
+    let thrust_n = v.mass_kg * (acc + Vector3::z() * STANDARD_GRAVITY_MPS2).norm();
+    let rotor = (thrust_n / (4.0 * v.thrust_coeff_n_s2))
+        .sqrt()
+        .clamp(v.rotor_speed_min_radps, v.rotor_speed_max_radps);
+    let mut s = State::at_rest(Vector3::zeros(), rotor);
+    s.velocity_mps = maneuver.entry_velocity_mps;
+    s.attitude = attitude_for(&acc, 0.0);
+    s
+}
+
+/// Fly `primitive` through `maneuver`; `disturbance` (if any) perturbs mass,
+/// wind, the state estimate and the entry position, as in a seeded flight.
+pub fn run_episode(
+    quad: &Quadrotor,
+    maneuver: &Maneuver,
+    primitive: &Primitive,
+    mut disturbance: Option<&mut Disturbance>,
+    config: &EpisodeConfig,
+) -> EpisodeMeasure {
+    let sim = match &disturbance {
+        Some(d) => {
+            let mut v = quad.vehicle.clone();
+            v.mass_kg *= d.mass_scale;
+            Quadrotor::new(v)
+        }
+        None => quad.clone(),
+    };
+    let mut state = entry_state(quad, maneuver);
+    if let Some(d) = &disturbance {
+        state.position_m += d.initial_offset_m;
+        state.velocity_mps *= d.initial_speed_scale;
+    }
+    let flyer = PrimitiveFlyer::new(&quad.vehicle, primitive.clone(), 0.0, 0.0, maneuver.state.curve());
+    let dt = config.physics_dt_s;
+    let steps = (primitive.duration_s / dt).round().max(1.0) as usize;
+    let mut tracker = PathTracker::new();
+    let (mut dev_sum, mut dev_n) = (0.0, 0usize);
+    let mut cmd = nalgebra::Vector4::zeros();
+    let mut crashed = false;
+    for step in 0..steps {
+        let t = step as f64 * dt;
+        if step % config.control_every_steps == 0 {
+            let mut estimate = state;
+            if let Some(d) = disturbance.as_deref_mut() {
+                let (dp, dv) = d.estimate_noise();
+                estimate.position_m += dp;
+                estimate.velocity_mps += dv;
+            }
+            cmd = allocate(&quad.vehicle, &flyer.wrench(t, &estimate));
+            let (deviation, _, _) = tracker.nearest(&maneuver.path_m, &state.position_m);
+            dev_sum += deviation;
+            dev_n += 1;
+            if deviation > config.max_deviation_m || !deviation.is_finite() {
+                crashed = true;
+                break;
+            }
+        }
+        let env = Environment {
+            external_force_n: disturbance
+                .as_deref_mut()
+                .map_or(Vector3::zeros(), |d| d.gust_force_n(t)),
+            ..Environment::default()
+        };
+        state = sim.step(&state, &cmd, &env, dt);
+    }
+    let goal_deviation_m = (state.position_m - maneuver.local_goal_m()).norm();
+    EpisodeMeasure {
+        time_s: primitive.duration_s,
+        mean_deviation_m: if dev_n > 0 {
+            dev_sum / dev_n as f64
+        } else {
+            f64::INFINITY
+        },
+        goal_deviation_m,
+        crashed: crashed || !goal_deviation_m.is_finite(),
+    }
+}

@@ -1,0 +1,17 @@
+//! Offline learning of motion primitives (paper IV-B, V-A): episodes in an
+//! obstacle-free world, the reward of eqs (10)–(13), the incremental update
+//! of eq (7) under ε-greedy exploration.
+
+mod batch;
+mod catalog;
+mod episode;
+mod reward;
+mod sampler;
+mod trainer;
+
+pub use batch::{maneuver_seed, train_all};
+pub use catalog::{course_turns, standard_catalog, synthetic_turn};
+pub use episode::{attitude_for, entry_state, run_episode, EpisodeConfig};
+pub use reward::{Bounds, EpisodeMeasure, Reward, RewardSpec, BEST, PUNISHMENT};
+pub use sampler::{flatness_prior, flatness_profiles, fresh_action, perturb, SamplerConfig};
+pub use trainer::{continue_learning, learn_maneuver, ActionRecord, LearnedManeuver, LearningConfig};

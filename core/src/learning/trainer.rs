@@ -1,0 +1,187 @@
+//! Incremental RL over one maneuver (paper IV-B, V-A): ε-greedy between the
+//! best explored action and a fresh sample, each episode's reward folded into
+//! that action's Q by eq (7), Q ← Q + (R − Q)/n.
+
+use super::episode::{run_episode, EpisodeConfig};
+use super::reward::RewardSpec;
+use super::sampler::{fresh_action, SamplerConfig};
+use crate::dynamics::Quadrotor;
+use crate::maneuver::{Maneuver, ManeuverState};
+use crate::mission::{Disturbance, DisturbanceLevel};
+use crate::primitive::Primitive;
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearningConfig {
+    /// Episodes per maneuver (paper V-A: 200).
+    pub iterations: usize,
+    /// Probability of a fresh sample instead of the best explored action.
+    pub epsilon: f64,
+    /// Seeded disturbances for every episode, so that eq (7)'s running mean
+    /// averages over conditions and the chosen primitive is robust; `None`
+    /// makes every episode of an action identical.
+    pub disturbance: Option<DisturbanceLevel>,
+    pub reward: RewardSpec,
+    pub episode: EpisodeConfig,
+    pub sampler: SamplerConfig,
+}
+
+impl Default for LearningConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 200,
+            epsilon: 0.4,
+            // Flight disturbances, plus the entry errors a vehicle at the
+            // baseline's limit really arrives with: a few centimetres off the
+            // entry point, a few percent off its speed.
+            disturbance: Some(DisturbanceLevel {
+                initial_jitter_m: 0.03,
+                initial_speed_fraction: 0.03,
+                ..DisturbanceLevel::default()
+            }),
+            reward: RewardSpec::default(),
+            episode: EpisodeConfig::default(),
+            sampler: SamplerConfig::default(),
+        }
+    }
+}
+
+/// An explored action with its value estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActionRecord {
+    pub primitive: Primitive,
+    /// Running mean of the rewards seen (eq 7).
+    pub q: f64,
+    pub visits: u64,
+}
+
+impl ActionRecord {
+    /// Eq (7): Q_{n+1} = Q_n + (R_n − Q_n)/n, n counting this visit.
+    pub fn update(&mut self, reward: f64) {
+        self.visits += 1;
+        self.q += (reward - self.q) / self.visits as f64;
+    }
+}
+
+/// What learning produced for one maneuver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnedManeuver {
+    pub label: String,
+    pub state: ManeuverState,
+    /// Nominal duration of the maneuver, kept to judge learned speed-ups.
+    pub nominal_duration_s: f64,
+    pub actions: Vec<ActionRecord>,
+}
+
+impl LearnedManeuver {
+    /// Index of the action with the highest Q (first on ties).
+    pub fn best(&self) -> Option<usize> {
+        let mut best: Option<usize> = None;
+        for (i, a) in self.actions.iter().enumerate() {
+            if best.is_none_or(|b| a.q > self.actions[b].q) {
+                best = Some(i);
+            }
+        }
+        best
+    }
+
+    pub fn episodes(&self) -> u64 {
+        self.actions.iter().map(|a| a.visits).sum()
+    }
+}
+
+/// Learn one maneuver from scratch; the same seed gives the same result.
+pub fn learn_maneuver(
+    quad: &Quadrotor,
+    maneuver: &Maneuver,
+    label: &str,
+    config: &LearningConfig,
+    seed: u64,
+) -> LearnedManeuver {
+    let mut learned = LearnedManeuver {
+        label: label.to_string(),
+        state: maneuver.state.clone(),
+        nominal_duration_s: maneuver.nominal_duration_s,
+        actions: Vec::new(),
+    };
+    continue_learning(quad, maneuver, &mut learned, config, seed);
+    learned
+}
+
+/// More episodes on an already learned maneuver (incremental: Q values and
+/// visit counts carry on).
+pub fn continue_learning(
+    quad: &Quadrotor,
+    maneuver: &Maneuver,
+    learned: &mut LearnedManeuver,
+    config: &LearningConfig,
+    seed: u64,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // Until some action earns a positive Q, exploration climbs from the action
+    // that came closest (smallest σ + δ): −100 says an action failed, not how
+    // badly, and a blind search of ten control values rarely lands inside
+    // 0.1 m. This guides sampling only; Q stays eq (7)'s running mean.
+    let mut closest: Option<(usize, f64)> = None;
+    for _ in 0..config.iterations {
+        let best = learned.best();
+        let explore = best.is_none() || rng.random::<f64>() < config.epsilon;
+        let index = if explore {
+            let base = best
+                .filter(|b| learned.actions[*b].q > 0.0)
+                .or(closest.map(|(i, _)| i))
+                .map(|b| learned.actions[b].primitive.clone());
+            let primitive = fresh_action(maneuver, base.as_ref(), &config.sampler, &mut rng);
+            learned.actions.push(ActionRecord {
+                primitive,
+                q: 0.0,
+                visits: 0,
+            });
+            learned.actions.len() - 1
+        } else {
+            best.expect("exploitation needs an explored action")
+        };
+        let episode_seed = rng.next_u64();
+        let mut disturbance = config.disturbance.map(|level| Disturbance::new(episode_seed, level));
+        let measure = run_episode(
+            quad,
+            maneuver,
+            &learned.actions[index].primitive,
+            disturbance.as_mut(),
+            &config.episode,
+        );
+        learned.actions[index].update(config.reward.reward(&measure).total);
+        let miss = measure.mean_deviation_m + measure.goal_deviation_m;
+        if !measure.crashed && miss.is_finite() && closest.is_none_or(|(_, m)| miss < m) {
+            closest = Some((index, miss));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eq_7_is_the_running_mean() {
+        let mut a = ActionRecord {
+            primitive: crate::primitive::Primitive {
+                duration_s: 1.0,
+                roll_rad: crate::primitive::Profile(vec![0.0, 0.0]),
+                pitch_rad: crate::primitive::Profile(vec![0.0, 0.0]),
+                yaw_rate_radps: crate::primitive::Profile(vec![0.0, 0.0]),
+            },
+            q: 0.0,
+            visits: 0,
+        };
+        let rewards = [3.0, -100.0, 2.5, 7.25, 0.5, 1.0];
+        for (n, r) in rewards.iter().enumerate() {
+            a.update(*r);
+            let mean = rewards[..=n].iter().sum::<f64>() / (n + 1) as f64;
+            assert!((a.q - mean).abs() < 1e-12, "after {} visits: {} vs {mean}", n + 1, a.q);
+        }
+        assert_eq!(a.visits, rewards.len() as u64);
+    }
+}

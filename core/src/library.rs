@@ -1,0 +1,234 @@
+//! The library of learned maneuvers: their states with the explored actions,
+//! Q values and visit counts — in memory, and as one portable file.
+//!
+//! File format (`*.swooplib.json`, UTF-8 JSON, documented in the README):
+//!
+//! ```text
+//! { "format": "swoop-library", "version": 1,
+//!   "maneuvers": [ { "label": "...",
+//!                    "state": { "entry_speed_mps": u, "shape_m": [[x,y,z] × 5] },
+//!                    "nominal_duration_s": T,
+//!                    "actions": [ { "primitive": { "duration_s": T,
+//!                                                  "roll_rad": [c0, c1(, c2)],
+//!                                                  "pitch_rad": [...],
+//!                                                  "yaw_rate_radps": [...] },
+//!                                   "q": Q, "visits": n } ] } ] }
+//! ```
+//!
+//! Maneuvers and actions keep their order, and numbers are written with the
+//! shortest representation that round-trips, so the same training gives a
+//! byte-identical file.
+
+use crate::learning::LearnedManeuver;
+use crate::maneuver::{ManeuverState, StateDistance, DEFAULT_CLOSURE_SAMPLES};
+use crate::primitive::Primitive;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub const FORMAT: &str = "swoop-library";
+pub const VERSION: u32 = 1;
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Library {
+    pub maneuvers: Vec<LearnedManeuver>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct LibraryFile {
+    format: String,
+    version: u32,
+    maneuvers: Vec<LearnedManeuver>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LibraryError {
+    #[error("cannot read library {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("cannot write library {path}: {source}")]
+    Write { path: String, source: std::io::Error },
+    #[error("malformed library {origin}: {message}")]
+    Malformed { origin: String, message: String },
+    #[error("invalid library {origin}: {message}")]
+    Invalid { origin: String, message: String },
+}
+
+/// ε of eq (17), and how the switch picks among ε-close states.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Closure {
+    /// ε_u: largest entry-speed difference (m/s).
+    pub epsilon_u_mps: f64,
+    /// ε_λ: largest mean distance between the shape curves (m).
+    pub epsilon_lambda_m: f64,
+    /// n of eq (16).
+    pub samples: usize,
+    /// Take authority only with a primitive shorter than the maneuver's
+    /// nominal duration: the switch exists to fly turns *swiftly*; a
+    /// positive-Q primitive slower than the default controller would only
+    /// cost time.
+    pub require_speedup: bool,
+}
+
+impl Default for Closure {
+    fn default() -> Self {
+        Self {
+            epsilon_u_mps: 0.3,
+            epsilon_lambda_m: 0.05,
+            samples: DEFAULT_CLOSURE_SAMPLES,
+            require_speedup: true,
+        }
+    }
+}
+
+/// Why the switch decided as it did for one state (eq 14).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// ξ: an ε-close state with a positive-Q action exists.
+    pub confident: bool,
+    /// The stored maneuver used (or the nearest one, when not confident).
+    pub maneuver_index: Option<usize>,
+    pub maneuver_label: Option<String>,
+    pub distance: Option<StateDistance>,
+    pub q: Option<f64>,
+    pub visits: Option<u64>,
+    pub primitive: Option<Primitive>,
+    /// Set when the switch was confident but the agent kept the geometric
+    /// controller anyway, and why (see `agent`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub veto: Option<String>,
+}
+
+/// What the agent asks for at a turn; implemented by the in-memory library
+/// here and, in the service, by the server's index and its remote client.
+pub trait PrimitiveSource {
+    fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision;
+}
+
+impl Library {
+    pub fn primitive_count(&self) -> usize {
+        self.maneuvers.iter().map(|m| m.actions.len()).sum()
+    }
+
+    pub fn to_json(&self) -> String {
+        let file = LibraryFile {
+            format: FORMAT.into(),
+            version: VERSION,
+            maneuvers: self.maneuvers.clone(),
+        };
+        serde_json::to_string_pretty(&file).expect("a library always serialises") + "\n"
+    }
+
+    pub fn from_json(text: &str, origin: &str) -> Result<Self, LibraryError> {
+        let file: LibraryFile = serde_json::from_str(text).map_err(|e| LibraryError::Malformed {
+            origin: origin.into(),
+            message: e.to_string(),
+        })?;
+        let invalid = |message: String| LibraryError::Invalid {
+            origin: origin.into(),
+            message,
+        };
+        if file.format != FORMAT {
+            return Err(invalid(format!(
+                "field `format` must be \"{FORMAT}\", got \"{}\"",
+                file.format
+            )));
+        }
+        if file.version != VERSION {
+            return Err(invalid(format!(
+                "field `version`: this build reads version {VERSION}, got {}",
+                file.version
+            )));
+        }
+        for (i, m) in file.maneuvers.iter().enumerate() {
+            if !m.state.is_finite() {
+                return Err(invalid(format!("maneuvers[{i}].state must be finite")));
+            }
+            for (j, a) in m.actions.iter().enumerate() {
+                a.primitive
+                    .validate()
+                    .map_err(|e| invalid(format!("maneuvers[{i}].actions[{j}]: {e}")))?;
+                if !a.q.is_finite() {
+                    return Err(invalid(format!("maneuvers[{i}].actions[{j}].q must be finite")));
+                }
+            }
+        }
+        Ok(Library {
+            maneuvers: file.maneuvers,
+        })
+    }
+
+    pub fn load(path: &Path) -> Result<Self, LibraryError> {
+        let text = std::fs::read_to_string(path).map_err(|source| LibraryError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_json(&text, &path.display().to_string())
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), LibraryError> {
+        std::fs::write(path, self.to_json()).map_err(|source| LibraryError::Write {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+}
+
+impl PrimitiveSource for Library {
+    /// Brute force over every stored state: the definition the service's
+    /// index must reproduce. Among ε-close states, the positive-Q action with
+    /// the highest Q wins (ties: the closer state, then the earlier one).
+    fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision {
+        let mut best: Option<(usize, usize, StateDistance)> = None;
+        let mut nearest: Option<(usize, StateDistance)> = None;
+        for (i, m) in self.maneuvers.iter().enumerate() {
+            let d = state.distance(&m.state, closure.samples);
+            if nearest.is_none_or(|(_, n)| d.dlambda_m < n.dlambda_m) {
+                nearest = Some((i, d));
+            }
+            if d.du_mps > closure.epsilon_u_mps || d.dlambda_m > closure.epsilon_lambda_m {
+                continue;
+            }
+            for (j, a) in m.actions.iter().enumerate() {
+                let swift = !closure.require_speedup || a.primitive.duration_s < m.nominal_duration_s;
+                if a.q <= 0.0 || !swift {
+                    continue;
+                }
+                let better = match best {
+                    None => true,
+                    Some((bi, bj, bd)) => {
+                        let bq = self.maneuvers[bi].actions[bj].q;
+                        a.q > bq || (a.q == bq && d.dlambda_m < bd.dlambda_m)
+                    }
+                };
+                if better {
+                    best = Some((i, j, d));
+                }
+            }
+        }
+        match best {
+            Some((i, j, d)) => {
+                let m = &self.maneuvers[i];
+                let a = &m.actions[j];
+                Decision {
+                    confident: true,
+                    maneuver_index: Some(i),
+                    maneuver_label: Some(m.label.clone()),
+                    distance: Some(d),
+                    q: Some(a.q),
+                    visits: Some(a.visits),
+                    primitive: Some(a.primitive.clone()),
+                    veto: None,
+                }
+            }
+            None => Decision {
+                confident: false,
+                maneuver_index: nearest.map(|(i, _)| i),
+                maneuver_label: nearest.map(|(i, _)| self.maneuvers[i].label.clone()),
+                distance: nearest.map(|(_, d)| d),
+                q: None,
+                visits: None,
+                primitive: None,
+                veto: None,
+            },
+        }
+    }
+}
