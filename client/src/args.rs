@@ -109,6 +109,10 @@ pub struct TrainArgs {
     pub iterations: u32,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// With --course: training passes. Each pass after the first flies the
+    /// agent with the library so far and learns the turn entries it meets.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
+    pub passes: u32,
     /// Worker threads (default: all cores).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub threads: Option<u32>,

@@ -152,6 +152,8 @@ fn train_fly_agent_and_compare_work_together() {
         "20",
         "--seed",
         "4",
+        "--passes",
+        "1",
         "--json",
     ]);
     assert!(out.status.success(), "{}", stderr(&out));

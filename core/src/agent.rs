@@ -22,16 +22,16 @@ struct Active {
 /// A vehicle further than this from a turn's entry point is not in the
 /// state the primitive was learned from (it starts at the entry point), so
 /// the switch leaves the turn to the geometric controller.
-pub const ENTRY_POSITION_TOLERANCE_M: f64 = 0.15;
+pub const ENTRY_POSITION_TOLERANCE_M: f64 = 0.3;
 
 /// The rollout before a hand-over simulates this long past the primitive's end.
 pub const ROLLOUT_RECOVERY_S: f64 = 0.8;
 /// Largest predicted deviation from the path the rollout accepts (a margin
 /// under the flight's 0.5 m crash bound for what the prediction cannot know:
 /// gusts, noise, the mass error).
-pub const ROLLOUT_MAX_DEVIATION_M: f64 = 0.3;
+pub const ROLLOUT_MAX_DEVIATION_M: f64 = 0.15;
 /// Clearance beyond the collision radius the predicted flight must keep.
-pub const ROLLOUT_CLEARANCE_M: f64 = 0.05;
+pub const ROLLOUT_CLEARANCE_M: f64 = 0.1;
 
 #[derive(Clone)]
 pub struct AgentPilot<'a> {
@@ -112,6 +112,7 @@ impl<'a> AgentPilot<'a> {
         t_s: f64,
         flyer: &PrimitiveFlyer,
     ) -> Result<(), String> {
+        let mut flyer = flyer.clone();
         let turn = &mission.turns[k];
         let dt = 1e-3;
         let every = 4;
@@ -164,7 +165,7 @@ impl Pilot for AgentPilot<'_> {
 
     fn command(&mut self, mission: &Mission, t_s: f64, estimate: &State) -> Command {
         let (_, progress_m) = self.tracker.update(&mission.path, &estimate.position_m);
-        if let Some(active) = &self.active {
+        if let Some(active) = &mut self.active {
             let tau = t_s - active.started_s;
             if tau < active.flyer.duration_s() {
                 let wrench = active.flyer.wrench(tau, estimate);
@@ -192,13 +193,8 @@ impl Pilot for AgentPilot<'_> {
             let mut decision = self.decide(k, estimate);
             let primitive = decision.primitive.clone();
             if let (Some(primitive), Some(m)) = (primitive, &self.maneuvers[k]) {
-                let flyer = PrimitiveFlyer::new(
-                    &mission.vehicle,
-                    primitive,
-                    m.frame.heading_rad,
-                    m.frame.origin_m.z,
-                    m.state.curve(),
-                );
+                let world_path: Vec<Vector3<f64>> = m.path_m.iter().map(|p| m.frame.to_world(p)).collect();
+                let mut flyer = PrimitiveFlyer::new(&mission.vehicle, primitive, m.frame.heading_rad, world_path);
                 if let Err(why) = self.rollout(mission, k, estimate, t_s, &flyer) {
                     decision.veto = Some(why);
                     self.decisions[k] = Some(decision);

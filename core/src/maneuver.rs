@@ -105,9 +105,29 @@ pub struct Maneuver {
     pub entry_acceleration_mps2: Vector3<f64>,
     /// How long the nominal trajectory takes from entry to exit.
     pub nominal_duration_s: f64,
+    /// The vehicle's full state at entry in the canonical frame, when it is
+    /// known (from a flight of the course); otherwise episodes start on the
+    /// nominal trajectory.
+    pub entry: Option<crate::dynamics::State>,
 }
 
 impl Maneuver {
+    /// The same maneuver entered in `world_state` (the vehicle as it really
+    /// arrives): u becomes its speed, and episodes start from exactly it.
+    pub fn entered_as(mut self, world_state: &crate::dynamics::State) -> Maneuver {
+        let yaw = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -self.frame.heading_rad);
+        let local = crate::dynamics::State {
+            position_m: self.frame.to_local(&world_state.position_m),
+            velocity_mps: self.frame.vector_to_local(&world_state.velocity_mps),
+            attitude: yaw * world_state.attitude,
+            ..*world_state
+        };
+        self.state.entry_speed_mps = world_state.velocity_mps.norm();
+        self.entry_velocity_mps = local.velocity_mps;
+        self.entry = Some(local);
+        self
+    }
+
     pub fn local_goal_m(&self) -> Vector3<f64> {
         *self.path_m.last().expect("a maneuver path is never empty")
     }
@@ -155,6 +175,7 @@ impl Maneuver {
             path_m,
             path_time_s: times_s.iter().map(|t| t - t0).collect(),
             nominal_duration_s: times_s[times_s.len() - 1] - t0,
+            entry: None,
         })
     }
 

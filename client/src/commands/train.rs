@@ -8,7 +8,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use swoop_core::course::Course;
 use swoop_core::dynamics::Quadrotor;
-use swoop_core::learning::{course_turns, standard_catalog, train_all, LearningConfig};
+use swoop_core::learning::{standard_catalog, train_all, train_course, LearningConfig};
+use swoop_core::library::Closure;
 use swoop_core::mission::{Mission, MissionConfig};
 
 #[derive(Serialize)]
@@ -27,17 +28,15 @@ struct TrainSummary {
 
 pub fn run(args: TrainArgs) -> Result<()> {
     let vehicle = load_vehicle(&args.vehicle)?;
-    let (name, set) = match (&args.set.course, args.set.catalog) {
+    let (name, set, mission) = match (&args.set.course, args.set.catalog) {
         (Some(course), _) => {
             let course = Course::load(course)?;
             let scale = Mission::default_speed_scale(&course);
             let mission = Mission::plan(&course, &vehicle, scale, &MissionConfig::default())?;
-            (
-                format!("turns of {} at speed scale {scale}", course.name),
-                course_turns(&mission),
-            )
+            let name = format!("turns of {} at speed scale {scale}", course.name);
+            (name, Vec::new(), Some(mission))
         }
-        (None, Some(Catalog::Standard)) => ("standard catalog".to_string(), standard_catalog(&vehicle)?),
+        (None, Some(Catalog::Standard)) => ("standard catalog".to_string(), standard_catalog(&vehicle)?, None),
         (None, None) => unreachable!("clap requires --course or --catalog"),
     };
     // Fail on an unwritable path before spending the training time.
@@ -50,16 +49,39 @@ pub fn run(args: TrainArgs) -> Result<()> {
         iterations: args.iterations as usize,
         ..LearningConfig::default()
     };
-    let bar = ProgressBar::new(set.len() as u64);
+    let bar = ProgressBar::new(mission.as_ref().map_or(set.len(), |m| m.turns.len()) as u64);
     bar.set_draw_target(ProgressDrawTarget::stderr());
     bar.set_style(
         ProgressStyle::with_template("training {bar:40} {pos}/{len} maneuvers {elapsed_precise}")
             .expect("a valid template"),
     );
     let started = std::time::Instant::now();
-    let library = train_all(&Quadrotor::new(vehicle), &set, &config, args.seed, threads, &|done| {
-        bar.set_position(done as u64)
-    });
+    let on_progress = |done: usize| bar.set_position(done as u64);
+    let library = match &mission {
+        Some(mission) => {
+            let closure = Closure::default();
+            train_course(
+                mission,
+                &config,
+                args.seed,
+                threads,
+                args.passes as usize,
+                &closure,
+                &|done| {
+                    bar.set_length(bar.length().unwrap_or(0).max(done as u64));
+                    on_progress(done)
+                },
+            )
+        }
+        None => train_all(
+            &Quadrotor::new(vehicle),
+            &set,
+            &config,
+            args.seed,
+            threads,
+            &on_progress,
+        ),
+    };
     bar.finish_and_clear();
     let wall_time_s = started.elapsed().as_secs_f64();
     library.save(&args.library)?;

@@ -5,16 +5,36 @@
 use crate::course::{Course, Gate};
 use crate::geometry::Aabb;
 use crate::maneuver::Maneuver;
-use crate::mission::{Mission, MissionConfig, MissionError};
+use crate::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig, MissionError};
 use crate::vehicle::Vehicle;
 use nalgebra::Vector3;
 
-/// The turns of `mission` as labelled maneuvers.
+/// The turns of `mission` as labelled maneuvers, each entered as the
+/// baseline really enters it: one nominal baseline flight records the
+/// vehicle's state as it passes every turn's entry point. That is the state
+/// (eq 8: "the state of the quadcopter right before the maneuver") the agent
+/// will meet, since it flies the same controller up to the turn.
 pub fn course_turns(mission: &Mission) -> Vec<(String, Maneuver)> {
+    let options = FlightOptions {
+        record_trace: true,
+        ..FlightOptions::default()
+    };
+    let (report, trace) = fly(mission, &mut BaselinePilot::new(mission), &options);
     mission
         .turns
         .iter()
-        .filter_map(|t| Maneuver::of_turn(mission, t).map(|m| (format!("{} turn {}", mission.course.name, t.index), m)))
+        .zip(&report.turns)
+        .filter_map(|(t, seen)| {
+            let m = Maneuver::of_turn(mission, t)?;
+            let m = match seen
+                .entry_time_s
+                .and_then(|at| trace.iter().find(|row| row.t_s >= at - 1e-9))
+            {
+                Some(row) => m.entered_as(&row.state),
+                None => m,
+            };
+            Some((format!("{} turn {}", mission.course.name, t.index), m))
+        })
         .collect()
 }
 

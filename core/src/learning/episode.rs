@@ -40,10 +40,14 @@ pub fn attitude_for(acc: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[b1, b2, b3])))
 }
 
-/// The vehicle as it enters the maneuver on the nominal trajectory, in the
-/// canonical frame: at the origin, with the nominal velocity, tilted for the
-/// nominal acceleration, rotors carrying the thrust that needs.
+/// The vehicle as it enters the maneuver, in the canonical frame: as it was
+/// seen to arrive when that is known, else on the nominal trajectory — at the
+/// origin, with the nominal velocity, tilted for the nominal acceleration,
+/// rotors carrying the thrust that needs.
 pub fn entry_state(quad: &Quadrotor, maneuver: &Maneuver) -> State {
+    if let Some(entry) = maneuver.entry {
+        return entry;
+    }
     let v = &quad.vehicle;
     let acc = maneuver.entry_acceleration_mps2;
     let thrust_n = v.mass_kg * (acc + Vector3::z() * STANDARD_GRAVITY_MPS2).norm();
@@ -78,7 +82,7 @@ pub fn run_episode(
         state.position_m += d.initial_offset_m;
         state.velocity_mps *= d.initial_speed_scale;
     }
-    let flyer = PrimitiveFlyer::new(&quad.vehicle, primitive.clone(), 0.0, 0.0, maneuver.state.curve());
+    let mut flyer = PrimitiveFlyer::new(&quad.vehicle, primitive.clone(), 0.0, maneuver.path_m.clone());
     let dt = config.physics_dt_s;
     let steps = (primitive.duration_s / dt).round().max(1.0) as usize;
     let mut tracker = PathTracker::new();

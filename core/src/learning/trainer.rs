@@ -33,14 +33,9 @@ impl Default for LearningConfig {
         Self {
             iterations: 200,
             epsilon: 0.4,
-            // Flight disturbances, plus the entry errors a vehicle at the
-            // baseline's limit really arrives with: a few centimetres off the
-            // entry point, a few percent off its speed.
-            disturbance: Some(DisturbanceLevel {
-                initial_jitter_m: 0.03,
-                initial_speed_fraction: 0.03,
-                ..DisturbanceLevel::default()
-            }),
+            // The flights' own disturbances: mass, air currents, estimate
+            // noise and a 2 cm entry jitter.
+            disturbance: Some(DisturbanceLevel::default()),
             reward: RewardSpec::default(),
             episode: EpisodeConfig::default(),
             sampler: SamplerConfig::default(),

@@ -11,7 +11,8 @@ use rand_chacha::ChaCha8Rng;
 pub struct DisturbanceLevel {
     /// Actual mass is nominal × (1 ± this), unknown to the controller.
     pub mass_fraction: f64,
-    /// Peak horizontal gust force (N); 0.1 N is ~2.5% of the FPV250's weight.
+    /// Peak horizontal gust force (N); 0.04 N is 1% of the FPV250's weight,
+    /// the air currents of an indoor flight arena rather than wind outdoors.
     pub gust_force_n: f64,
     /// How often the gust changes (it is interpolated in between).
     pub gust_period_s: f64,
@@ -31,7 +32,7 @@ impl Default for DisturbanceLevel {
     fn default() -> Self {
         Self {
             mass_fraction: 0.05,
-            gust_force_n: 0.1,
+            gust_force_n: 0.04,
             gust_period_s: 0.5,
             position_noise_m: 0.003,
             velocity_noise_mps: 0.01,

@@ -39,7 +39,7 @@ impl Default for FlightOptions {
             physics_dt_s: 1e-3,
             control_every_steps: 4,
             goal_tolerance_m: 0.25,
-            max_deviation_m: 0.5,
+            max_deviation_m: 0.3,
             timeout_margin_s: 10.0,
             seed: None,
             disturbance: DisturbanceLevel::default(),

@@ -1,0 +1,67 @@
+//! Training on a course's own turns, in passes. Pass 1 learns each turn as
+//! the baseline enters it. Once the agent flies some turns faster, it enters
+//! the later ones in other states (faster, elsewhere in time), so each further
+//! pass flies the agent with the library so far, records the states it
+//! really enters every turn in, and learns those too — the library grows by
+//! the states the agent meets, incrementally, as in the paper's eq (7) view
+//! of experience.
+
+use super::batch::train_all;
+use super::catalog::course_turns;
+use super::trainer::LearningConfig;
+use crate::agent::AgentPilot;
+use crate::library::{Closure, Library, PrimitiveSource};
+use crate::maneuver::Maneuver;
+use crate::mission::{fly, FlightOptions, Mission};
+
+/// Learn `mission`'s turns in `passes` passes (at least 1).
+pub fn train_course(
+    mission: &Mission,
+    config: &LearningConfig,
+    seed: u64,
+    threads: usize,
+    passes: usize,
+    closure: &Closure,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Library {
+    let first = course_turns(mission);
+    let mut library = train_all(&mission.quad, &first, config, seed, threads, progress);
+    for pass in 1..passes.max(1) {
+        let options = FlightOptions {
+            record_trace: true,
+            ..FlightOptions::default()
+        };
+        let (report, trace) = fly(mission, &mut AgentPilot::new(mission, &library, closure), &options);
+        let mut fresh: Vec<(String, Maneuver)> = Vec::new();
+        for (turn, seen) in mission.turns.iter().zip(&report.turns) {
+            let Some(at) = seen.entry_time_s else { continue };
+            let Some(row) = trace.iter().find(|r| r.t_s >= at - 1e-9) else {
+                continue;
+            };
+            let Some(m) = Maneuver::of_turn(mission, turn) else {
+                continue;
+            };
+            let m = m.entered_as(&row.state);
+            // Only states the library cannot fly yet are worth learning.
+            if !library.decide(&m.state, closure).confident {
+                fresh.push((
+                    format!("{} turn {} (pass {})", mission.course.name, turn.index, pass + 1),
+                    m,
+                ));
+            }
+        }
+        if fresh.is_empty() {
+            break;
+        }
+        let more = train_all(
+            &mission.quad,
+            &fresh,
+            config,
+            seed.wrapping_add(pass as u64),
+            threads,
+            progress,
+        );
+        library.maneuvers.extend(more.maneuvers);
+    }
+    library
+}
