@@ -36,18 +36,11 @@ impl State {
 
     fn pack(&self) -> Packed {
         let q = self.attitude.quaternion();
-        let (p, v, w, o) = (
-            &self.position_m,
-            &self.velocity_mps,
-            &self.body_rate_radps,
-            &self.rotor_radps,
-        );
-        [
-            p.x, p.y, p.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k, w.x, w.y, w.z, o[0], o[1], o[2], o[3],
-        ]
+        let (p, v, w) = (&self.position_m, &self.velocity_mps, &self.body_rate_radps);
+        [p.x, p.y, p.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k, w.x, w.y, w.z]
     }
 
-    fn unpack(s: &Packed) -> Self {
+    fn unpack(s: &Packed, rotor: &[f64; 4]) -> Self {
         Self {
             position_m: Vector3::new(s[0], s[1], s[2]),
             velocity_mps: Vector3::new(s[3], s[4], s[5]),
@@ -65,20 +58,20 @@ impl State {
                 UnitQuaternion::new_unchecked(Quaternion::new(s[6] * inv, s[7] * inv, s[8] * inv, s[9] * inv))
             },
             body_rate_radps: Vector3::new(s[10], s[11], s[12]),
-            rotor_radps: Vector4::new(s[13], s[14], s[15], s[16]),
+            rotor_radps: Vector4::new(rotor[0], rotor[1], rotor[2], rotor[3]),
         }
     }
 }
 
-/// The state as a flat array: position, velocity, quaternion (w, x, y, z),
-/// body rates, rotor speeds. Plain arrays keep the RK4 stages in registers.
-type Packed = [f64; 17];
+/// The rigid body as a flat array: position, velocity, quaternion (w, x, y,
+/// z), body rates. Plain arrays keep the RK4 stages in registers.
+type Packed = [f64; 13];
 
 /// `a + b * h`, element-wise.
 #[inline(always)]
 fn axpy(a: &Packed, b: &Packed, h: f64) -> Packed {
-    let mut out = [0.0; 17];
-    for i in 0..17 {
+    let mut out = [0.0; 13];
+    for i in 0..13 {
         out[i] = a[i] + b[i] * h;
     }
     out
@@ -109,7 +102,12 @@ pub struct Quadrotor {
     inertia_inv: Vector3<f64>,
     motor_rate_per_s: f64,
     inv_mass_per_kg: f64,
+    /// (dt, e^(−dt/2τ), e^(−dt/τ)) for the usual step, so a step needs no exp().
+    motor_decay: (f64, f64, f64),
 }
+
+/// The physics step the decay factors are precomputed for.
+const USUAL_DT_S: f64 = 1e-3;
 
 impl Quadrotor {
     pub fn new(vehicle: Vehicle) -> Self {
@@ -119,19 +117,30 @@ impl Quadrotor {
             inertia,
             motor_rate_per_s: 1.0 / vehicle.motor_time_constant_s,
             inv_mass_per_kg: 1.0 / vehicle.mass_kg,
+            motor_decay: (
+                USUAL_DT_S,
+                (-0.5 * USUAL_DT_S / vehicle.motor_time_constant_s).exp(),
+                (-USUAL_DT_S / vehicle.motor_time_constant_s).exp(),
+            ),
             vehicle,
         }
     }
 
-    /// Time derivative of the packed state (eqs 1, 3, 4, 5 and the motor lag),
-    /// written out in scalars: this is the innermost loop of training.
+    /// Time derivative of the rigid-body part of the packed state (eqs 1, 3,
+    /// 4, 5) with the rotors at `rotor` — written out in scalars: this is the
+    /// innermost loop of training.
     #[inline(always)]
-    fn derivative(&self, s: &Packed, rotor_cmd: &Vector4<f64>, env: &Environment) -> Packed {
+    fn derivative(&self, s: &Packed, rotor: &[f64; 4], env: &Environment) -> Packed {
         let v = &self.vehicle;
         let (qw, qx, qy, qz) = (s[6], s[7], s[8], s[9]);
         let (wx, wy, wz) = (s[10], s[11], s[12]);
         // Eq (5): rotor forces and drag moments.
-        let o2 = [s[13] * s[13], s[14] * s[14], s[15] * s[15], s[16] * s[16]];
+        let o2 = [
+            rotor[0] * rotor[0],
+            rotor[1] * rotor[1],
+            rotor[2] * rotor[2],
+            rotor[3] * rotor[3],
+        ];
         let f = o2.map(|x| x * v.thrust_coeff_n_s2);
         let thrust = f[0] + f[1] + f[2] + f[3];
         // Eq (4): the X mixer.
@@ -140,8 +149,7 @@ impl Quadrotor {
         let tz = (-o2[0] - o2[1] + o2[2] + o2[3]) * v.moment_coeff_nm_s2;
         // Eq (1): body z in the world frame from the stage quaternion, whose
         // squared norm is 1 + ε with ε = O(h²) (q·q̇ = 0). 1/(1+ε) ≈ 1 − ε + ε²
-        // is exact to O(h⁶), below RK4's own error, and saves a division on
-        // the critical path of every stage.
+        // is exact to O(h⁶), below RK4's own error, and saves a division.
         let eps = qw * qw + qx * qx + qy * qy + qz * qz - 1.0;
         let inv_m = self.inv_mass_per_kg;
         let a = thrust * inv_m * (1.0 - eps + eps * eps);
@@ -158,41 +166,48 @@ impl Quadrotor {
         let dwx = (tx - (wy * iz * wz - wz * iy * wy)) * self.inertia_inv.x;
         let dwy = (ty - (wz * ix * wx - wx * iz * wz)) * self.inertia_inv.y;
         let dwz = (tz - (wx * iy * wy - wy * ix * wx)) * self.inertia_inv.z;
-        let k = self.motor_rate_per_s;
-        [
-            s[3],
-            s[4],
-            s[5],
-            ax,
-            ay,
-            az,
-            dqw,
-            dqx,
-            dqy,
-            dqz,
-            dwx,
-            dwy,
-            dwz,
-            (rotor_cmd[0] - s[13]) * k,
-            (rotor_cmd[1] - s[14]) * k,
-            (rotor_cmd[2] - s[15]) * k,
-            (rotor_cmd[3] - s[16]) * k,
-        ]
+        [s[3], s[4], s[5], ax, ay, az, dqw, dqx, dqy, dqz, dwx, dwy, dwz]
     }
 
-    /// One RK4 step of `dt_s` with the rotor commands held (zero-order hold).
+    /// One step of `dt_s` with the rotor commands held (zero-order hold).
+    ///
+    /// The motor lag Ω̇ = (Ω_cmd − Ω)/τ is linear with a constant input over
+    /// the step, so the rotor speeds are integrated exactly —
+    /// Ω(t) = Ω_cmd + (Ω₀ − Ω_cmd) e^(−t/τ) — and fed to classic RK4 of the
+    /// rigid body at the stage times 0, dt/2, dt. Exact motors are more
+    /// accurate than RK4 of them, and take the rotors off the stages'
+    /// dependency chain (one step is the innermost loop of training).
     pub fn step(&self, state: &State, rotor_cmd_radps: &Vector4<f64>, env: &Environment, dt_s: f64) -> State {
+        let (e_half, e_full) = if dt_s == self.motor_decay.0 {
+            (self.motor_decay.1, self.motor_decay.2)
+        } else {
+            (
+                (-0.5 * dt_s * self.motor_rate_per_s).exp(),
+                (-dt_s * self.motor_rate_per_s).exp(),
+            )
+        };
+        let c = rotor_cmd_radps;
+        let o = &state.rotor_radps;
+        let at = |e: f64| {
+            [
+                c[0] + (o[0] - c[0]) * e,
+                c[1] + (o[1] - c[1]) * e,
+                c[2] + (o[2] - c[2]) * e,
+                c[3] + (o[3] - c[3]) * e,
+            ]
+        };
+        let (o0, o_mid, o_end) = ([o[0], o[1], o[2], o[3]], at(e_half), at(e_full));
         let s = state.pack();
-        let k1 = self.derivative(&s, rotor_cmd_radps, env);
-        let k2 = self.derivative(&axpy(&s, &k1, 0.5 * dt_s), rotor_cmd_radps, env);
-        let k3 = self.derivative(&axpy(&s, &k2, 0.5 * dt_s), rotor_cmd_radps, env);
-        let k4 = self.derivative(&axpy(&s, &k3, dt_s), rotor_cmd_radps, env);
-        let mut next = [0.0; 17];
+        let k1 = self.derivative(&s, &o0, env);
+        let k2 = self.derivative(&axpy(&s, &k1, 0.5 * dt_s), &o_mid, env);
+        let k3 = self.derivative(&axpy(&s, &k2, 0.5 * dt_s), &o_mid, env);
+        let k4 = self.derivative(&axpy(&s, &k3, dt_s), &o_end, env);
+        let mut next = [0.0; 13];
         let h6 = dt_s / 6.0;
-        for i in 0..17 {
+        for i in 0..13 {
             next[i] = s[i] + (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) * h6;
         }
-        State::unpack(&next)
+        State::unpack(&next, &o_end)
     }
 
     /// Angular momentum in the world frame.
@@ -347,18 +362,18 @@ mod tests {
     }
 
     #[test]
-    fn motor_lag_is_first_order() {
+    fn motor_lag_is_first_order_and_exact_at_any_step() {
         let q = quad();
         let tau = q.vehicle.motor_time_constant_s;
-        let s = run(
-            &q,
-            State::at_rest(Vector3::zeros(), 0.0),
-            Vector4::repeat(1000.0),
-            &Environment::default(),
-            1e-4,
-            tau,
-        );
         let expected = 1000.0 * (1.0 - (-1.0f64).exp());
-        assert!((s.rotor_radps[0] - expected).abs() < 1e-6, "{}", s.rotor_radps[0]);
+        for dt in [1e-4, 1e-3, tau / 3.0] {
+            let start = State::at_rest(Vector3::zeros(), 0.0);
+            let s = run(&q, start, Vector4::repeat(1000.0), &Environment::default(), dt, tau);
+            assert!(
+                (s.rotor_radps[0] - expected).abs() < 1e-6,
+                "dt {dt}: {}",
+                s.rotor_radps[0]
+            );
+        }
     }
 }
