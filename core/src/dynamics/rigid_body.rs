@@ -99,9 +99,14 @@ impl Default for Environment {
 pub struct Quadrotor {
     pub vehicle: Vehicle,
     inertia: Vector3<f64>,
-    inertia_inv: Vector3<f64>,
     motor_rate_per_s: f64,
     inv_mass_per_kg: f64,
+    thrust_per_mass: f64,
+    roll_per_inertia: f64,
+    pitch_per_inertia: f64,
+    yaw_per_inertia: f64,
+    /// (I_z − I_y)/I_x, (I_x − I_z)/I_y, (I_y − I_x)/I_z: the gyroscopic terms.
+    gyro: [f64; 3],
     /// (dt, e^(−dt/2τ), e^(−dt/τ)) for the usual step, so a step needs no exp().
     motor_decay: (f64, f64, f64),
 }
@@ -113,10 +118,18 @@ impl Quadrotor {
     pub fn new(vehicle: Vehicle) -> Self {
         let inertia = vehicle.inertia_kgm2;
         Self {
-            inertia_inv: inertia.map(|i| 1.0 / i),
             inertia,
             motor_rate_per_s: 1.0 / vehicle.motor_time_constant_s,
             inv_mass_per_kg: 1.0 / vehicle.mass_kg,
+            thrust_per_mass: vehicle.thrust_coeff_n_s2 / vehicle.mass_kg,
+            roll_per_inertia: vehicle.thrust_coeff_n_s2 * vehicle.arm_m / inertia.x,
+            pitch_per_inertia: vehicle.thrust_coeff_n_s2 * vehicle.arm_m / inertia.y,
+            yaw_per_inertia: vehicle.moment_coeff_nm_s2 / inertia.z,
+            gyro: [
+                (inertia.z - inertia.y) / inertia.x,
+                (inertia.x - inertia.z) / inertia.y,
+                (inertia.y - inertia.x) / inertia.z,
+            ],
             motor_decay: (
                 USUAL_DT_S,
                 (-0.5 * USUAL_DT_S / vehicle.motor_time_constant_s).exp(),
@@ -126,46 +139,53 @@ impl Quadrotor {
         }
     }
 
-    /// Time derivative of the rigid-body part of the packed state (eqs 1, 3,
-    /// 4, 5) with the rotors at `rotor` — written out in scalars: this is the
-    /// innermost loop of training.
+    /// Collective thrust per unit mass and body torque of rotors at `rotor`
+    /// (eqs 2, 4, 5).
     #[inline(always)]
-    fn derivative(&self, s: &Packed, rotor: &[f64; 4], env: &Environment) -> Packed {
-        let v = &self.vehicle;
-        let (qw, qx, qy, qz) = (s[6], s[7], s[8], s[9]);
-        let (wx, wy, wz) = (s[10], s[11], s[12]);
-        // Eq (5): rotor forces and drag moments.
+    fn rotor_accel(&self, rotor: &[f64; 4]) -> [f64; 4] {
         let o2 = [
             rotor[0] * rotor[0],
             rotor[1] * rotor[1],
             rotor[2] * rotor[2],
             rotor[3] * rotor[3],
         ];
-        let f = o2.map(|x| x * v.thrust_coeff_n_s2);
-        let thrust = f[0] + f[1] + f[2] + f[3];
-        // Eq (4): the X mixer.
-        let tx = (-f[0] + f[1] + f[2] - f[3]) * v.arm_m;
-        let ty = (-f[0] + f[1] - f[2] + f[3]) * v.arm_m;
-        let tz = (-o2[0] - o2[1] + o2[2] + o2[3]) * v.moment_coeff_nm_s2;
+        // Eq (4) rows on Ω² directly, with k_t, l and k_m folded into the constants.
+        let (p, q) = (o2[1] - o2[0], o2[2] - o2[3]);
+        [
+            (o2[0] + o2[1] + o2[2] + o2[3]) * self.thrust_per_mass,
+            (p + q) * self.roll_per_inertia,
+            (p - q) * self.pitch_per_inertia,
+            (o2[2] + o2[3] - o2[0] - o2[1]) * self.yaw_per_inertia,
+        ]
+    }
+
+    /// Time derivative of the rigid body (eqs 1, 3) given the rotors'
+    /// contribution `r` from [`Self::rotor_accel`] and the other acceleration
+    /// `a_ext` (gravity and external forces) — scalars: the innermost loop of
+    /// training.
+    #[inline(always)]
+    fn derivative(&self, s: &Packed, r: &[f64; 4], a_ext: &[f64; 3]) -> Packed {
+        let (qw, qx, qy, qz) = (s[6], s[7], s[8], s[9]);
+        let (wx, wy, wz) = (s[10], s[11], s[12]);
         // Eq (1): body z in the world frame from the stage quaternion, whose
-        // squared norm is 1 + ε with ε = O(h²) (q·q̇ = 0). 1/(1+ε) ≈ 1 − ε + ε²
-        // is exact to O(h⁶), below RK4's own error, and saves a division.
+        // squared norm is 1 + ε with ε = O(h²) (q·q̇ = 0); 1 − ε is 1/(1+ε) to
+        // O(h⁴) per stage, below RK4's own error, without a division.
         let eps = qw * qw + qx * qx + qy * qy + qz * qz - 1.0;
-        let inv_m = self.inv_mass_per_kg;
-        let a = thrust * inv_m * (1.0 - eps + eps * eps);
-        let ax = 2.0 * (qx * qz + qw * qy) * a + env.external_force_n.x * inv_m;
-        let ay = 2.0 * (qy * qz - qw * qx) * a + env.external_force_n.y * inv_m;
-        let az = (qw * qw - qx * qx - qy * qy + qz * qz) * a + env.external_force_n.z * inv_m - env.gravity_mps2;
+        let a = r[0] * (1.0 - eps);
+        let ax = 2.0 * (qx * qz + qw * qy) * a + a_ext[0];
+        let ay = 2.0 * (qy * qz - qw * qx) * a + a_ext[1];
+        let az = (qw * qw - qx * qx - qy * qy + qz * qz) * a + a_ext[2];
         // q̇ = ½ q ⊗ (0, ω)
-        let dqw = -0.5 * (qx * wx + qy * wy + qz * wz);
-        let dqx = 0.5 * (qw * wx + qy * wz - qz * wy);
-        let dqy = 0.5 * (qw * wy + qz * wx - qx * wz);
-        let dqz = 0.5 * (qw * wz + qx * wy - qy * wx);
-        // Eq (3): ω̇ = I⁻¹(M − ω × Iω) for a diagonal inertia.
-        let (ix, iy, iz) = (self.inertia.x, self.inertia.y, self.inertia.z);
-        let dwx = (tx - (wy * iz * wz - wz * iy * wy)) * self.inertia_inv.x;
-        let dwy = (ty - (wz * ix * wx - wx * iz * wz)) * self.inertia_inv.y;
-        let dwz = (tz - (wx * iy * wy - wy * ix * wx)) * self.inertia_inv.z;
+        let (hx, hy, hz) = (0.5 * wx, 0.5 * wy, 0.5 * wz);
+        let dqw = -(qx * hx + qy * hy + qz * hz);
+        let dqx = qw * hx + qy * hz - qz * hy;
+        let dqy = qw * hy + qz * hx - qx * hz;
+        let dqz = qw * hz + qx * hy - qy * hx;
+        // Eq (3) for a diagonal inertia: ω̇_x = M_x/I_x − (I_z − I_y)/I_x ω_y ω_z, …
+        let g = &self.gyro;
+        let dwx = r[1] - g[0] * wy * wz;
+        let dwy = r[2] - g[1] * wz * wx;
+        let dwz = r[3] - g[2] * wx * wy;
         [s[3], s[4], s[5], ax, ay, az, dqw, dqx, dqy, dqz, dwx, dwy, dwz]
     }
 
@@ -197,11 +217,19 @@ impl Quadrotor {
             ]
         };
         let (o0, o_mid, o_end) = ([o[0], o[1], o[2], o[3]], at(e_half), at(e_full));
+        let (r0, r_mid, r_end) = (
+            self.rotor_accel(&o0),
+            self.rotor_accel(&o_mid),
+            self.rotor_accel(&o_end),
+        );
+        let inv_m = self.inv_mass_per_kg;
+        let f = &env.external_force_n;
+        let a_ext = [f.x * inv_m, f.y * inv_m, f.z * inv_m - env.gravity_mps2];
         let s = state.pack();
-        let k1 = self.derivative(&s, &o0, env);
-        let k2 = self.derivative(&axpy(&s, &k1, 0.5 * dt_s), &o_mid, env);
-        let k3 = self.derivative(&axpy(&s, &k2, 0.5 * dt_s), &o_mid, env);
-        let k4 = self.derivative(&axpy(&s, &k3, dt_s), &o_end, env);
+        let k1 = self.derivative(&s, &r0, &a_ext);
+        let k2 = self.derivative(&axpy(&s, &k1, 0.5 * dt_s), &r_mid, &a_ext);
+        let k3 = self.derivative(&axpy(&s, &k2, 0.5 * dt_s), &r_mid, &a_ext);
+        let k4 = self.derivative(&axpy(&s, &k3, dt_s), &r_end, &a_ext);
         let mut next = [0.0; 13];
         let h6 = dt_s / 6.0;
         for i in 0..13 {
