@@ -29,7 +29,7 @@ pub const ROLLOUT_RECOVERY_S: f64 = 0.8;
 /// Largest predicted deviation from the path the rollout accepts (a margin
 /// under the flight's 0.5 m crash bound for what the prediction cannot know:
 /// gusts, noise, the mass error).
-pub const ROLLOUT_MAX_DEVIATION_M: f64 = 0.15;
+pub const ROLLOUT_MAX_DEVIATION_M: f64 = 0.24;
 /// Clearance beyond the collision radius the predicted flight must keep.
 pub const ROLLOUT_CLEARANCE_M: f64 = 0.1;
 
@@ -194,7 +194,13 @@ impl Pilot for AgentPilot<'_> {
             let primitive = decision.primitive.clone();
             if let (Some(primitive), Some(m)) = (primitive, &self.maneuvers[k]) {
                 let world_path: Vec<Vector3<f64>> = m.path_m.iter().map(|p| m.frame.to_world(p)).collect();
-                let mut flyer = PrimitiveFlyer::new(&mission.vehicle, primitive, m.frame.heading_rad, world_path);
+                let mut flyer = PrimitiveFlyer::new(
+                    &mission.vehicle,
+                    primitive,
+                    m.frame.heading_rad,
+                    world_path,
+                    m.path_time_s.clone(),
+                );
                 if let Err(why) = self.rollout(mission, k, estimate, t_s, &flyer) {
                     decision.veto = Some(why);
                     self.decisions[k] = Some(decision);

@@ -1,19 +1,18 @@
 //! Flying a primitive: its roll / pitch / yaw-rate plan through the attitude
 //! loop, with a thrust rule that holds the maneuver's altitude profile.
 //!
-//! Thrust rule: collective thrust holds the altitude of the maneuver's nominal
-//! path *at the point nearest the vehicle* — PD feedback on that altitude and
-//! on the vertical speed the path's slope asks for at the vehicle's speed, at
-//! the translational loop's gains, divided by the cosine of the current tilt;
+//! Thrust rule: collective thrust makes the altitude follow the nominal
+//! turn's own altitude profile, compressed into the primitive's duration —
+//! z_d(t) = z_nominal(t · D/T) for a turn the nominal trajectory flies in D —
+//! with its vertical acceleration as feed-forward and PD feedback at the
+//! translational loop's gains, divided by the cosine of the current tilt;
 //! clamped to the rotors' range by the allocation. A pilot does the same with
-//! the throttle stick. Tying altitude to progress rather than to time keeps
-//! climbs and dives where the path has them however fast the primitive flies,
-//! and leaves the three profiles to the horizontal motion, as in the paper.
+//! the throttle stick; it leaves the primitive's three profiles to the
+//! horizontal motion, as in the paper.
 
 use super::attitude::{attitude_torque, AttitudeGains};
 use super::geometric::GeometricGains;
 use crate::dynamics::{State, Wrench};
-use crate::mission::PathTracker;
 use crate::primitive::Primitive;
 use crate::vehicle::{Vehicle, STANDARD_GRAVITY_MPS2};
 use nalgebra::{Rotation3, Vector3};
@@ -24,9 +23,10 @@ pub struct PrimitiveFlyer {
     pub primitive: Primitive,
     /// Heading of the maneuver's canonical frame in the world.
     pub heading_rad: f64,
-    /// The maneuver's nominal path, in the frame the vehicle is flown in.
+    /// The maneuver's nominal path, in the frame the vehicle is flown in,
+    /// and the nominal time at each of its points (from 0).
     path_m: Vec<Vector3<f64>>,
-    tracker: PathTracker,
+    path_time_s: Vec<f64>,
     attitude: AttitudeGains,
     k_z: f64,
     k_vz: f64,
@@ -36,14 +36,21 @@ pub struct PrimitiveFlyer {
 
 impl PrimitiveFlyer {
     /// `path_m`: the nominal path through the turn (~1 cm apart), in the same
-    /// frame as the states the flyer will be given.
-    pub fn new(vehicle: &Vehicle, primitive: Primitive, heading_rad: f64, path_m: Vec<Vector3<f64>>) -> Self {
+    /// frame as the states the flyer will be given; `path_time_s`: the
+    /// nominal time of each point.
+    pub fn new(
+        vehicle: &Vehicle,
+        primitive: Primitive,
+        heading_rad: f64,
+        path_m: Vec<Vector3<f64>>,
+        path_time_s: Vec<f64>,
+    ) -> Self {
         let gains = GeometricGains::for_vehicle(vehicle);
         Self {
             primitive,
             heading_rad,
             path_m,
-            tracker: PathTracker::new(),
+            path_time_s,
             attitude: gains.attitude,
             k_z: gains.k_x_per_kg,
             k_vz: gains.k_v_per_kg,
@@ -65,35 +72,37 @@ impl PrimitiveFlyer {
         Rotation3::from_euler_angles(roll, pitch, yaw)
     }
 
-    /// Altitude reference (z, ż, z̈) for a vehicle at `p` moving at `v`: the
-    /// path's altitude at the nearest point, and the climb rate of moving
-    /// along the path there at the vehicle's speed along it.
-    pub fn altitude_reference(&mut self, p: &Vector3<f64>, v: &Vector3<f64>) -> (f64, f64, f64) {
-        let (_, i, f) = self.tracker.nearest(&self.path_m, p);
-        let n = self.path_m.len();
-        if n < 2 {
-            return (self.path_m.first().map_or(p.z, |q| q.z), 0.0, 0.0);
+    /// Nominal altitude at nominal time `tau_s` (linear between points).
+    fn nominal_z(&self, tau_s: f64) -> f64 {
+        let t = &self.path_time_s;
+        let n = t.len();
+        if n == 0 {
+            return 0.0;
         }
-        let (a, b) = (self.path_m[i], self.path_m[(i + 1).min(n - 1)]);
-        let z = a.z + (b.z - a.z) * f;
-        // Vertical speed of moving along the path at the vehicle's speed along it.
-        let tangent = (b - a).try_normalize(1e-12).unwrap_or_else(Vector3::x);
-        let along = v.dot(&tangent).max(0.0);
-        // Feed-forward: the path's vertical curvature d²z/ds² (over ±5 cm) times
-        // the along-path speed squared, so climbs start when the path does.
-        let (lo, hi) = (i.saturating_sub(5), (i + 5).min(n - 1));
-        let z_ss = if hi > lo + 1 {
-            let (pl, pm, ph) = (self.path_m[lo], self.path_m[i], self.path_m[hi]);
-            let (dl, dh) = ((pm - pl).norm(), (ph - pm).norm());
-            if dl > 1e-9 && dh > 1e-9 {
-                2.0 * ((ph.z - pm.z) / dh - (pm.z - pl.z) / dl) / (dl + dh)
-            } else {
-                0.0
-            }
+        let i = t.partition_point(|x| *x < tau_s).clamp(1, n.max(2) - 1).min(n - 1);
+        if n < 2 {
+            return self.path_m[0].z;
+        }
+        let (t0, t1) = (t[i - 1], t[i]);
+        let f = if t1 > t0 {
+            ((tau_s - t0) / (t1 - t0)).clamp(0.0, 1.0)
         } else {
-            0.0
+            1.0
         };
-        (z, tangent.z * along, z_ss * along * along)
+        self.path_m[i - 1].z + (self.path_m[i].z - self.path_m[i - 1].z) * f
+    }
+
+    /// Altitude reference (z, ż, z̈) at `t_s` into the primitive: the nominal
+    /// altitude profile compressed into the primitive's duration, its
+    /// derivatives by central differences over ±20 ms of primitive time.
+    pub fn altitude_reference(&self, t_s: f64) -> (f64, f64, f64) {
+        let total = self.primitive.duration_s;
+        let nominal = self.path_time_s.last().copied().unwrap_or(total);
+        let k = nominal / total;
+        let h = 0.02f64.min(total / 4.0);
+        let z = |t: f64| self.nominal_z(t.clamp(0.0, total) * k);
+        let (zm, z0, zp) = (z(t_s - h), z(t_s), z(t_s + h));
+        (z0, (zp - zm) / (2.0 * h), (zp - 2.0 * z0 + zm) / (h * h))
     }
 
     pub fn wrench(&mut self, t_s: f64, estimate: &State) -> Wrench {
@@ -121,7 +130,7 @@ impl PrimitiveFlyer {
             &r_d,
             &omega_d,
         );
-        let (z_d, vz_d, az_d) = self.altitude_reference(&estimate.position_m, &estimate.velocity_mps);
+        let (z_d, vz_d, az_d) = self.altitude_reference(t_s);
         let az = az_d + self.k_z * (z_d - estimate.position_m.z) + self.k_vz * (vz_d - estimate.velocity_mps.z);
         let up = (r * Vector3::z()).z.max(0.2);
         let thrust_n = (self.mass_kg * (STANDARD_GRAVITY_MPS2 + az) / up).max(0.0);

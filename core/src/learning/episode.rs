@@ -16,7 +16,10 @@ pub struct EpisodeConfig {
     /// The same rates as a mission flight: 1 kHz physics, 250 Hz control.
     pub physics_dt_s: f64,
     pub control_every_steps: usize,
-    /// Leaving the maneuver's path by more than this ends the episode as a crash.
+    /// Leaving the maneuver's path by more than this ends the episode as a
+    /// crash: σ bounds the *mean* deviation, but a flight crashes on the
+    /// largest one (0.3 m, `FlightOptions::max_deviation_m`), so a primitive
+    /// that cuts a corner by more than 0.2 m is punished as a crash.
     pub max_deviation_m: f64,
 }
 
@@ -82,7 +85,13 @@ pub fn run_episode(
         state.position_m += d.initial_offset_m;
         state.velocity_mps *= d.initial_speed_scale;
     }
-    let mut flyer = PrimitiveFlyer::new(&quad.vehicle, primitive.clone(), 0.0, maneuver.path_m.clone());
+    let mut flyer = PrimitiveFlyer::new(
+        &quad.vehicle,
+        primitive.clone(),
+        0.0,
+        maneuver.path_m.clone(),
+        maneuver.path_time_s.clone(),
+    );
     let dt = config.physics_dt_s;
     let steps = (primitive.duration_s / dt).round().max(1.0) as usize;
     let mut tracker = PathTracker::new();

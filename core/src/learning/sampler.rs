@@ -63,8 +63,7 @@ struct FlatnessSamples {
 /// the maneuver's entry speed and leaving no faster than `EXIT_SPEED_FACTOR`
 /// times the nominal exit speed (the geometric controller takes over there and
 /// should not have to brake hard).
-fn fast_timing(m: &Maneuver, accel_mps2: f64) -> Option<Vec<f64>> {
-    let pts = &m.path_m;
+fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Vec<f64>> {
     let n = pts.len();
     if n < 12 {
         return None;
@@ -127,9 +126,30 @@ fn fast_timing(m: &Maneuver, accel_mps2: f64) -> Option<Vec<f64>> {
 /// The exit speed bound of [`fast_timing`], relative to the nominal exit speed.
 pub const EXIT_SPEED_FACTOR: f64 = 1.1;
 
+/// The path the prior flies: the nominal one, but starting where the vehicle
+/// really enters and blending into the nominal path over its first half
+/// (smoothstep), so the prior steers an off-path entry back onto it.
+fn guide_path(m: &Maneuver) -> Vec<Vector3<f64>> {
+    let offset = m.entry.map_or(Vector3::zeros(), |e| e.position_m - m.path_m[0]);
+    if offset.norm() < 1e-9 {
+        return m.path_m.clone();
+    }
+    let n = m.path_m.len();
+    m.path_m
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let x = (i as f64 / (0.5 * (n - 1) as f64)).min(1.0);
+            let fade = 1.0 - x * x * (3.0 - 2.0 * x);
+            p + offset * fade
+        })
+        .collect()
+}
+
 fn timed_profiles(m: &Maneuver, accel_mps2: f64, count: usize) -> Option<FlatnessSamples> {
-    let pts = &m.path_m;
-    let new_t = fast_timing(m, accel_mps2)?;
+    let guide = guide_path(m);
+    let pts = &guide;
+    let new_t = fast_timing(m, pts, accel_mps2)?;
     let duration_s = *new_t.last().unwrap();
     if duration_s < MIN_DURATION_S {
         return None;
