@@ -34,12 +34,6 @@ impl State {
         x.y.atan2(x.x)
     }
 
-    fn pack(&self) -> Packed {
-        let q = self.attitude.quaternion();
-        let (p, v, w) = (&self.position_m, &self.velocity_mps, &self.body_rate_radps);
-        [p.x, p.y, p.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k, w.x, w.y, w.z]
-    }
-
     fn unpack(s: &Packed, rotor: &[f64; 4]) -> Self {
         Self {
             position_m: Vector3::new(s[0], s[1], s[2]),
@@ -67,11 +61,14 @@ impl State {
 /// z), body rates. Plain arrays keep the RK4 stages in registers.
 type Packed = [f64; 13];
 
+/// The rotational state: quaternion (w, x, y, z) and body rates.
+type Rot = [f64; 7];
+
 /// `a + b * h`, element-wise.
 #[inline(always)]
-fn axpy(a: &Packed, b: &Packed, h: f64) -> Packed {
-    let mut out = [0.0; 13];
-    for i in 0..13 {
+fn axpy(a: &Rot, b: &Rot, h: f64) -> Rot {
+    let mut out = [0.0; 7];
+    for i in 0..7 {
         out[i] = a[i] + b[i] * h;
     }
     out
@@ -159,34 +156,40 @@ impl Quadrotor {
         ]
     }
 
-    /// Time derivative of the rigid body (eqs 1, 3) given the rotors'
-    /// contribution `r` from [`Self::rotor_accel`] and the other acceleration
-    /// `a_ext` (gravity and external forces) — scalars: the innermost loop of
-    /// training.
+    /// The rotational state's derivative (eq 3 and q̇ = ½ q ⊗ (0, ω)) and
+    /// the linear acceleration (eq 1), for rotational state `x` = (q, ω)
+    /// and rotor contribution `r` from [`Self::rotor_accel`]; `a_ext` is
+    /// gravity plus external forces per unit mass. Scalars: the innermost
+    /// loop of training.
     #[inline(always)]
-    fn derivative(&self, s: &Packed, r: &[f64; 4], a_ext: &[f64; 3]) -> Packed {
-        let (qw, qx, qy, qz) = (s[6], s[7], s[8], s[9]);
-        let (wx, wy, wz) = (s[10], s[11], s[12]);
+    fn derivative(&self, x: &Rot, r: &[f64; 4], a_ext: &[f64; 3]) -> (Rot, [f64; 3]) {
+        let [qw, qx, qy, qz, wx, wy, wz] = *x;
         // Eq (1): body z in the world frame from the stage quaternion, whose
         // squared norm is 1 + ε with ε = O(h²) (q·q̇ = 0); 1 − ε is 1/(1+ε) to
         // O(h⁴) per stage, below RK4's own error, without a division.
         let eps = qw * qw + qx * qx + qy * qy + qz * qz - 1.0;
         let a = r[0] * (1.0 - eps);
-        let ax = 2.0 * (qx * qz + qw * qy) * a + a_ext[0];
-        let ay = 2.0 * (qy * qz - qw * qx) * a + a_ext[1];
-        let az = (qw * qw - qx * qx - qy * qy + qz * qz) * a + a_ext[2];
+        let acc = [
+            2.0 * (qx * qz + qw * qy) * a + a_ext[0],
+            2.0 * (qy * qz - qw * qx) * a + a_ext[1],
+            (qw * qw - qx * qx - qy * qy + qz * qz) * a + a_ext[2],
+        ];
         // q̇ = ½ q ⊗ (0, ω)
         let (hx, hy, hz) = (0.5 * wx, 0.5 * wy, 0.5 * wz);
-        let dqw = -(qx * hx + qy * hy + qz * hz);
-        let dqx = qw * hx + qy * hz - qz * hy;
-        let dqy = qw * hy + qz * hx - qx * hz;
-        let dqz = qw * hz + qx * hy - qy * hx;
         // Eq (3) for a diagonal inertia: ω̇_x = M_x/I_x − (I_z − I_y)/I_x ω_y ω_z, …
         let g = &self.gyro;
-        let dwx = r[1] - g[0] * wy * wz;
-        let dwy = r[2] - g[1] * wz * wx;
-        let dwz = r[3] - g[2] * wx * wy;
-        [s[3], s[4], s[5], ax, ay, az, dqw, dqx, dqy, dqz, dwx, dwy, dwz]
+        (
+            [
+                -(qx * hx + qy * hy + qz * hz),
+                qw * hx + qy * hz - qz * hy,
+                qw * hy + qz * hx - qx * hz,
+                qw * hz + qx * hy - qy * hx,
+                r[1] - g[0] * wy * wz,
+                r[2] - g[1] * wz * wx,
+                r[3] - g[2] * wx * wy,
+            ],
+            acc,
+        )
     }
 
     /// One step of `dt_s` with the rotor commands held (zero-order hold).
@@ -225,15 +228,27 @@ impl Quadrotor {
         let inv_m = self.inv_mass_per_kg;
         let f = &env.external_force_n;
         let a_ext = [f.x * inv_m, f.y * inv_m, f.z * inv_m - env.gravity_mps2];
-        let s = state.pack();
-        let k1 = self.derivative(&s, &r0, &a_ext);
-        let k2 = self.derivative(&axpy(&s, &k1, 0.5 * dt_s), &r_mid, &a_ext);
-        let k3 = self.derivative(&axpy(&s, &k2, 0.5 * dt_s), &r_mid, &a_ext);
-        let k4 = self.derivative(&axpy(&s, &k3, dt_s), &r_end, &a_ext);
+        // Classic RK4 on (q, ω); position and velocity follow from the stage
+        // accelerations in closed form (algebraically the same RK4, without
+        // carrying p and v through the stages): v' = v + h/6 (a1 + 2a2 + 2a3 + a4),
+        // p' = p + h v + h²/6 (a1 + a2 + a3).
+        let q = state.attitude.quaternion();
+        let w = &state.body_rate_radps;
+        let x = [q.w, q.i, q.j, q.k, w.x, w.y, w.z];
+        let h = dt_s;
+        let (k1, a1) = self.derivative(&x, &r0, &a_ext);
+        let (k2, a2) = self.derivative(&axpy(&x, &k1, 0.5 * h), &r_mid, &a_ext);
+        let (k3, a3) = self.derivative(&axpy(&x, &k2, 0.5 * h), &r_mid, &a_ext);
+        let (k4, a4) = self.derivative(&axpy(&x, &k3, h), &r_end, &a_ext);
+        let h6 = h / 6.0;
         let mut next = [0.0; 13];
-        let h6 = dt_s / 6.0;
-        for i in 0..13 {
-            next[i] = s[i] + (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) * h6;
+        for i in 0..3 {
+            let (p, v) = (state.position_m[i], state.velocity_mps[i]);
+            next[i] = p + h * v + h * h6 * (a1[i] + a2[i] + a3[i]);
+            next[3 + i] = v + h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i]);
+        }
+        for i in 0..7 {
+            next[6 + i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
         State::unpack(&next, &o_end)
     }
