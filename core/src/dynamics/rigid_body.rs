@@ -200,6 +200,7 @@ impl Quadrotor {
     /// rigid body at the stage times 0, dt/2, dt. Exact motors are more
     /// accurate than RK4 of them, and take the rotors off the stages'
     /// dependency chain (one step is the innermost loop of training).
+    #[inline]
     pub fn step(&self, state: &State, rotor_cmd_radps: &Vector4<f64>, env: &Environment, dt_s: f64) -> State {
         let (e_half, e_full) = if dt_s == self.motor_decay.0 {
             (self.motor_decay.1, self.motor_decay.2)
