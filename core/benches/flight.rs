@@ -26,6 +26,14 @@ fn rk4_step(c: &mut Criterion) {
             state
         })
     });
+    c.bench_function("state copy (harness floor)", |b| {
+        b.iter(|| {
+            let mut s = *black_box(&state);
+            s.position_m.x += 1e-12;
+            state = s;
+            state
+        })
+    });
     c.bench_function("control allocation (inverse mixer)", |b| {
         b.iter(|| allocate(&vehicle, black_box(&wrench)))
     });
