@@ -27,29 +27,7 @@ pub fn train_course(
     let first = course_turns(mission);
     let mut library = train_all(&mission.quad, &first, config, seed, threads, progress);
     for pass in 1..passes.max(1) {
-        let options = FlightOptions {
-            record_trace: true,
-            ..FlightOptions::default()
-        };
-        let (report, trace) = fly(mission, &mut AgentPilot::new(mission, &library, closure), &options);
-        let mut fresh: Vec<(String, Maneuver)> = Vec::new();
-        for (turn, seen) in mission.turns.iter().zip(&report.turns) {
-            let Some(at) = seen.entry_time_s else { continue };
-            let Some(row) = trace.iter().find(|r| r.t_s >= at - 1e-9) else {
-                continue;
-            };
-            let Some(m) = Maneuver::of_turn(mission, turn) else {
-                continue;
-            };
-            let m = m.entered_as(&row.state);
-            // Only states the library cannot fly yet are worth learning.
-            if !library.decide(&m.state, closure).confident {
-                fresh.push((
-                    format!("{} turn {} (pass {})", mission.course.name, turn.index, pass + 1),
-                    m,
-                ));
-            }
-        }
+        let fresh = states_met(mission, &library, closure, pass + 1);
         if fresh.is_empty() {
             break;
         }
@@ -57,11 +35,46 @@ pub fn train_course(
             &mission.quad,
             &fresh,
             config,
-            seed.wrapping_add(pass as u64),
+            pass_seed(seed, pass + 1),
             threads,
             progress,
         );
         library.maneuvers.extend(more.maneuvers);
     }
     library
+}
+
+/// The run seed of pass `pass` (1-based): each pass explores afresh.
+pub fn pass_seed(seed: u64, pass: usize) -> u64 {
+    seed.wrapping_add(pass.saturating_sub(1) as u64)
+}
+
+/// The maneuvers of pass `pass` (≥ 2): fly the agent with `library`, record
+/// the state it really enters each turn in, and keep those the library is
+/// not yet confident about, labelled with the pass.
+pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass: usize) -> Vec<(String, Maneuver)> {
+    let options = FlightOptions {
+        record_trace: true,
+        ..FlightOptions::default()
+    };
+    let (report, trace) = fly(mission, &mut AgentPilot::new(mission, library, closure), &options);
+    let mut fresh: Vec<(String, Maneuver)> = Vec::new();
+    for (turn, seen) in mission.turns.iter().zip(&report.turns) {
+        let Some(at) = seen.entry_time_s else { continue };
+        let Some(row) = trace.iter().find(|r| r.t_s >= at - 1e-9) else {
+            continue;
+        };
+        let Some(m) = Maneuver::of_turn(mission, turn) else {
+            continue;
+        };
+        let m = m.entered_as(&row.state);
+        // Only states the library cannot fly yet are worth learning.
+        if !library.decide(&m.state, closure).confident {
+            fresh.push((
+                format!("{} turn {} (pass {})", mission.course.name, turn.index, pass),
+                m,
+            ));
+        }
+    }
+    fresh
 }

@@ -1,0 +1,61 @@
+//! The application's errors. Each transport maps them once: REST to a status
+//! and `{"error": {"code", "message", "field"}}`, gRPC to a `Status`.
+
+use crate::store::StoreError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum AppError {
+    /// Bad input; `field` is the path of the offending field (`state.shape_m[2].x`).
+    #[error("{field}: {message}")]
+    InvalidArgument { field: String, message: String },
+    #[error("{what} {id} not found")]
+    NotFound { what: &'static str, id: String },
+    /// The request is valid but the server cannot do it now (e.g. shutting down).
+    #[error("{0}")]
+    Unavailable(String),
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl AppError {
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> AppError {
+        AppError::InvalidArgument {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    pub fn not_found(what: &'static str, id: impl ToString) -> AppError {
+        AppError::NotFound {
+            what,
+            id: id.to_string(),
+        }
+    }
+
+    /// Stable machine-readable code, the same words as gRPC's codes.
+    pub fn code(&self) -> &'static str {
+        match self {
+            AppError::InvalidArgument { .. } => "INVALID_ARGUMENT",
+            AppError::NotFound { .. } => "NOT_FOUND",
+            AppError::Unavailable(_) => "UNAVAILABLE",
+            AppError::Internal(_) => "INTERNAL",
+        }
+    }
+
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            AppError::InvalidArgument { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+}
+
+impl From<StoreError> for AppError {
+    fn from(e: StoreError) -> Self {
+        // Logged here, once, with the detail; callers get a plain message.
+        tracing::error!(error = %e, "store failure");
+        AppError::Internal(e.to_string())
+    }
+}
+
+pub type AppResult<T> = Result<T, AppError>;

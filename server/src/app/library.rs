@@ -1,0 +1,195 @@
+//! Library operations: the confidence switch, browsing, import/export and
+//! fleet outcomes.
+
+use super::input::{
+    self, id, page, BatchLookupInput, ClosureInput, ImportInput, ListManeuversInput, ListPrimitivesInput, LookupInput,
+    ReportOutcomeInput, MAX_BATCH_LOOKUPS,
+};
+use super::{App, AppError, AppResult};
+use crate::index::Lookup;
+use crate::metrics::Gauges;
+use crate::model::{LibraryStats, ManeuverRecord, Page, PrimitiveRecord};
+use crate::store::ManeuverFilter;
+use serde::Serialize;
+use swoop_core::learning::{BEST, PUNISHMENT};
+use swoop_core::library::Library;
+use swoop_core::maneuver::StateDistance;
+use swoop_core::primitive::Primitive;
+
+/// The switch's answer for one state (eq 14), with what explains it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LookupAnswer {
+    pub confident: bool,
+    pub maneuver_id: Option<i64>,
+    pub maneuver_label: Option<String>,
+    pub distance: Option<StateDistance>,
+    pub primitive_id: Option<i64>,
+    pub primitive: Option<Primitive>,
+    pub q: Option<f64>,
+    pub visits: Option<u64>,
+}
+
+impl From<Lookup> for LookupAnswer {
+    fn from(l: Lookup) -> Self {
+        LookupAnswer {
+            confident: l.confident,
+            maneuver_id: l.maneuver_id,
+            maneuver_label: l.maneuver_label,
+            distance: l.distance,
+            primitive_id: l.primitive_id,
+            primitive: l.primitive,
+            q: l.q,
+            visits: l.visits,
+        }
+    }
+}
+
+fn next_token<T>(items: &[T], limit: u32, id_of: impl Fn(&T) -> i64) -> String {
+    match items.last() {
+        Some(last) if items.len() as u32 == limit => id_of(last).to_string(),
+        _ => String::new(),
+    }
+}
+
+impl App {
+    pub fn lookup(&self, req: &LookupInput) -> AppResult<LookupAnswer> {
+        let state = input::required("state", req.state.as_ref())?.parse("state")?;
+        let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
+        let answer = self.index.lookup(&state, &closure);
+        self.metrics
+            .observe_lookups(answer.confident as u64, (!answer.confident) as u64);
+        Ok(answer.into())
+    }
+
+    pub fn batch_lookup(&self, req: &BatchLookupInput) -> AppResult<Vec<LookupAnswer>> {
+        if req.states.is_empty() {
+            return Err(AppError::invalid("states", "needs at least one state"));
+        }
+        if req.states.len() > MAX_BATCH_LOOKUPS {
+            return Err(AppError::invalid(
+                "states",
+                format!("at most {MAX_BATCH_LOOKUPS} states per call, got {}", req.states.len()),
+            ));
+        }
+        let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
+        let states = req
+            .states
+            .iter()
+            .enumerate()
+            .map(|(i, s)| s.parse(&format!("states[{i}]")))
+            .collect::<AppResult<Vec<_>>>()?;
+        let answers: Vec<LookupAnswer> = states.iter().map(|s| self.index.lookup(s, &closure).into()).collect();
+        let confident = answers.iter().filter(|a| a.confident).count() as u64;
+        self.metrics
+            .observe_lookups(confident, answers.len() as u64 - confident);
+        Ok(answers)
+    }
+
+    pub async fn get_maneuver(&self, raw_id: i64) -> AppResult<ManeuverRecord> {
+        let mid = id("id", raw_id)?;
+        self.store
+            .get_maneuver(mid)
+            .await?
+            .ok_or_else(|| AppError::not_found("maneuver", mid))
+    }
+
+    pub async fn list_maneuvers(&self, req: &ListManeuversInput) -> AppResult<Page<ManeuverRecord>> {
+        let (limit, after) = page(req.page_size, &req.page_token)?;
+        let filter = ManeuverFilter {
+            entry_speed_mps: req.entry_speed_mps.parse("entry_speed_mps")?,
+            turn_angle_deg: req.turn_angle_deg.parse("turn_angle_deg")?,
+            altitude_change_m: req.altitude_change_m.parse("altitude_change_m")?,
+            job_id: req.job_id.map(|j| id("job_id", j)).transpose()?,
+        };
+        let items = self.store.list_maneuvers(&filter, after.unwrap_or(0), limit).await?;
+        let next_page_token = next_token(&items, limit, |m| m.id);
+        Ok(Page { items, next_page_token })
+    }
+
+    pub async fn get_primitive(&self, raw_id: i64) -> AppResult<PrimitiveRecord> {
+        let pid = id("id", raw_id)?;
+        self.store
+            .get_primitive(pid)
+            .await?
+            .ok_or_else(|| AppError::not_found("primitive", pid))
+    }
+
+    pub async fn list_primitives(&self, req: &ListPrimitivesInput) -> AppResult<Page<PrimitiveRecord>> {
+        let (limit, after) = page(req.page_size, &req.page_token)?;
+        let maneuver = req.maneuver_id.map(|m| id("maneuver_id", m)).transpose()?;
+        let q = req.q.parse("q")?;
+        if let Some(m) = maneuver {
+            if !self.store.maneuver_exists(m).await? {
+                return Err(AppError::not_found("maneuver", m));
+            }
+        }
+        let items = self
+            .store
+            .list_primitives(maneuver, q, after.unwrap_or(0), limit)
+            .await?;
+        let next_page_token = next_token(&items, limit, |p| p.id);
+        Ok(Page { items, next_page_token })
+    }
+
+    pub async fn stats(&self) -> AppResult<LibraryStats> {
+        let mut stats = self.store.stats().await?;
+        stats.index_maneuvers = self.index.maneuver_count() as u64;
+        Ok(stats)
+    }
+
+    /// The library file of everything stored (byte-identical to an imported
+    /// file when that file is all the store holds).
+    pub async fn export(&self) -> AppResult<String> {
+        Ok(self.store.export().await?.to_json())
+    }
+
+    pub async fn import(&self, req: &ImportInput) -> AppResult<Vec<i64>> {
+        let library = Library::from_json(&req.library_json, "library_json")
+            .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+        let _writes = self.library_writes.lock().await;
+        let stored = self.store.import(&library, req.replace).await?;
+        let ids = stored.iter().map(|m| m.id).collect();
+        if req.replace {
+            self.index.replace_all(self.store.load_all().await?);
+        } else {
+            self.index.insert(stored);
+        }
+        tracing::info!(
+            maneuvers = library.maneuvers.len(),
+            replace = req.replace,
+            "library imported"
+        );
+        Ok(ids)
+    }
+
+    pub async fn report_outcome(&self, req: &ReportOutcomeInput) -> AppResult<PrimitiveRecord> {
+        let pid = id("primitive_id", req.primitive_id)?;
+        let reward = input::finite("reward", req.reward)?;
+        if !(PUNISHMENT..=BEST).contains(&reward) {
+            return Err(AppError::invalid(
+                "reward",
+                format!("must be in [{PUNISHMENT}, {BEST}] (the range of eq 10), got {reward}"),
+            ));
+        }
+        let _writes = self.library_writes.lock().await;
+        let p = self
+            .store
+            .report_outcome(pid, reward)
+            .await?
+            .ok_or_else(|| AppError::not_found("primitive", pid))?;
+        self.index.update_action(p.maneuver_id, p.id, p.q, p.visits);
+        Ok(p)
+    }
+
+    /// The gauges `/metrics` shows beside the request counters.
+    pub async fn gauges(&self) -> AppResult<Gauges> {
+        let stats = self.store.stats().await?;
+        let jobs = self.store.count_jobs_by_state().await?;
+        Ok(Gauges {
+            maneuvers: stats.maneuvers,
+            primitives: stats.primitives,
+            jobs_by_state: jobs.into_iter().map(|(s, n)| (s.as_str().to_string(), n)).collect(),
+            index_maneuvers: self.index.maneuver_count() as u64,
+        })
+    }
+}

@@ -1,0 +1,228 @@
+//! Plan: the baseline pipeline (A* → shortening → minimum snap → repair) for
+//! a built-in course or an inline world, and for each turn of the nominal
+//! path the maneuver state and the switch's decision.
+
+use super::input::{self, finite, vec3, ClosureInput, PlanInput, WorldInput};
+use super::library::LookupAnswer;
+use super::{App, AppError, AppResult};
+use serde::Serialize;
+use std::sync::Arc;
+use swoop_core::course::{Course, CourseError, Gate, BUILTIN};
+use swoop_core::geometry::Aabb;
+use swoop_core::maneuver::{Maneuver, ManeuverState};
+use swoop_core::mission::{Mission, MissionConfig, MissionError};
+use swoop_core::Vector3;
+
+/// Largest occupancy grid a request may ask for (voxels), so one request
+/// cannot take the server's memory.
+pub const MAX_GRID_VOXELS: f64 = 20e6;
+/// Most trajectory samples in one answer.
+pub const MAX_SAMPLES: f64 = 100_000.0;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrajectoryPoint {
+    pub t_s: f64,
+    pub position_m: [f64; 3],
+    pub velocity_mps: [f64; 3],
+    pub acceleration_mps2: [f64; 3],
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PlannedTurnAnswer {
+    pub index: u32,
+    pub corner_m: [f64; 3],
+    pub turn_angle_deg: f64,
+    pub entry_time_s: f64,
+    pub exit_time_s: f64,
+    pub state: Option<ManeuverState>,
+    pub decision: Option<LookupAnswer>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanAnswer {
+    pub speed_scale: f64,
+    pub duration_s: f64,
+    pub length_m: f64,
+    pub waypoints_m: Vec<[f64; 3]>,
+    pub samples: Vec<TrajectoryPoint>,
+    pub turns: Vec<PlannedTurnAnswer>,
+}
+
+fn arr(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn world_course(w: &WorldInput, start: Vector3<f64>, goal: Vector3<f64>) -> AppResult<Course> {
+    let b = input::required("obstacles.bounds", w.bounds)?;
+    let boxed = |field: &str, b: &super::input::BoxInput| -> AppResult<Aabb> {
+        Ok(Aabb::new(
+            vec3(&format!("{field}.min_m"), b.min_m)?,
+            vec3(&format!("{field}.max_m"), b.max_m)?,
+        ))
+    };
+    let bounds = boxed("obstacles.bounds", &b)?;
+    let resolution = finite("obstacles.grid_resolution_m", w.grid_resolution_m.unwrap_or(0.1))?;
+    if resolution < 0.02 {
+        return Err(AppError::invalid(
+            "obstacles.grid_resolution_m",
+            format!("must be at least 0.02 m, got {resolution}"),
+        ));
+    }
+    let extent = bounds.max - bounds.min;
+    let voxels = (extent.x / resolution) * (extent.y / resolution) * (extent.z / resolution);
+    if voxels > MAX_GRID_VOXELS {
+        return Err(AppError::invalid(
+            "obstacles.grid_resolution_m",
+            format!("the bounds at this resolution make {voxels:.0} voxels; at most {MAX_GRID_VOXELS:.0}"),
+        ));
+    }
+    let course = Course {
+        name: "request".into(),
+        description: String::new(),
+        bounds,
+        start,
+        goal,
+        gates: w
+            .gates_m
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                Ok(Gate {
+                    position: vec3(&format!("obstacles.gates_m[{i}]"), *g)?,
+                    direction: None,
+                    frame: None,
+                })
+            })
+            .collect::<AppResult<_>>()?,
+        obstacles: w
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| boxed(&format!("obstacles.obstacles[{i}]"), o))
+            .collect::<AppResult<_>>()?,
+        grid_resolution_m: resolution,
+        baseline: None,
+    };
+    // The course file's own validation (inside bounds, start/goal free…),
+    // with its field names under `obstacles.`.
+    Course::parse(&course.to_toml(), "request").map_err(|e| match e {
+        CourseError::Invalid { field, message, .. } => AppError::invalid(format!("obstacles.{field}"), message),
+        other => AppError::invalid("obstacles", other.to_string()),
+    })
+}
+
+impl App {
+    pub async fn plan(self: &Arc<Self>, req: PlanInput) -> AppResult<PlanAnswer> {
+        let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
+        let start = req.start_m.map(|p| vec3("start_m", p)).transpose()?;
+        let goal = req.goal_m.map(|p| vec3("goal_m", p)).transpose()?;
+        let course = match (&req.course, &req.obstacles) {
+            (Some(_), Some(_)) => return Err(AppError::invalid("course", "give either `course` or `obstacles`")),
+            (None, None) => return Err(AppError::invalid("course", "needs `course` or `obstacles`")),
+            (Some(name), None) => {
+                if !BUILTIN.iter().any(|(n, _)| *n == name.as_str()) {
+                    let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+                    return Err(AppError::invalid(
+                        "course",
+                        format!("unknown course `{name}`; built-in courses: {}", names.join(", ")),
+                    ));
+                }
+                let mut c = Course::load(name).map_err(|e| AppError::Internal(e.to_string()))?;
+                if start.is_some() || goal.is_some() {
+                    c.start = start.unwrap_or(c.start);
+                    c.goal = goal.unwrap_or(c.goal);
+                    c = Course::parse(&c.to_toml(), name).map_err(|e| match e {
+                        CourseError::Invalid { field, message, .. } => AppError::invalid(format!("{field}_m"), message),
+                        other => AppError::invalid("course", other.to_string()),
+                    })?;
+                }
+                c
+            }
+            (None, Some(world)) => world_course(
+                world,
+                input::required("start_m", start)?,
+                input::required("goal_m", goal)?,
+            )?,
+        };
+        let speed_scale = match req.speed_scale {
+            Some(s) => {
+                let s = finite("speed_scale", s)?;
+                if !(0.01..=100.0).contains(&s) {
+                    return Err(AppError::invalid(
+                        "speed_scale",
+                        format!("must be in [0.01, 100], got {s}"),
+                    ));
+                }
+                s
+            }
+            None => Mission::default_speed_scale(&course),
+        };
+        let interval = finite("sample_interval_s", req.sample_interval_s.unwrap_or(0.1))?;
+        if interval < 0.001 {
+            return Err(AppError::invalid(
+                "sample_interval_s",
+                format!("must be at least 0.001 s, got {interval}"),
+            ));
+        }
+        let vehicle = self.vehicle.clone();
+        // Planning is CPU work (tens of ms): off the async runtime.
+        let mission = tokio::task::spawn_blocking(move || {
+            Mission::plan(&course, &vehicle, speed_scale, &MissionConfig::default())
+        })
+        .await
+        .map_err(|e| AppError::Internal(format!("planner task: {e}")))?
+        .map_err(|e| match e {
+            MissionError::SpeedScale(s) => AppError::invalid("speed_scale", format!("invalid speed scale {s}")),
+            MissionError::Plan(p) => AppError::invalid("course", format!("no collision-free plan: {p}")),
+        })?;
+        let trajectory = &mission.plan.trajectory;
+        let duration_s = trajectory.duration_s();
+        if duration_s / interval > MAX_SAMPLES {
+            return Err(AppError::invalid(
+                "sample_interval_s",
+                format!("would give more than {MAX_SAMPLES:.0} samples over {duration_s:.1} s"),
+            ));
+        }
+        let count = (duration_s / interval).floor() as usize;
+        let samples = (0..=count)
+            .map(|i| (i as f64 * interval).min(duration_s))
+            .chain((count as f64 * interval < duration_s).then_some(duration_s))
+            .map(|t| {
+                let s = trajectory.sample(t);
+                TrajectoryPoint {
+                    t_s: t,
+                    position_m: arr(&s.pos),
+                    velocity_mps: arr(&s.vel),
+                    acceleration_mps2: arr(&s.acc),
+                }
+            })
+            .collect();
+        let turns = mission
+            .turns
+            .iter()
+            .map(|t| {
+                let state = Maneuver::of_turn(&mission, t).map(|m| m.state);
+                let decision = state
+                    .as_ref()
+                    .map(|s| LookupAnswer::from(self.index.lookup(s, &closure)));
+                PlannedTurnAnswer {
+                    index: t.index as u32,
+                    corner_m: arr(&t.corner_m),
+                    turn_angle_deg: t.turn_angle_deg,
+                    entry_time_s: t.entry_ref_time_s,
+                    exit_time_s: t.exit_ref_time_s,
+                    state,
+                    decision,
+                }
+            })
+            .collect();
+        Ok(PlanAnswer {
+            speed_scale,
+            duration_s,
+            length_m: mission.path.length_m(),
+            waypoints_m: trajectory.waypoints().iter().map(arr).collect(),
+            samples,
+            turns,
+        })
+    }
+}

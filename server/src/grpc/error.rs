@@ -1,0 +1,21 @@
+//! AppError → gRPC status, in one place. The offending field travels in the
+//! message (`field: message`) and in the `swoop-field` metadata entry.
+
+use crate::app::AppError;
+use tonic::{Code, Status};
+
+pub fn status(e: AppError) -> Status {
+    let code = match &e {
+        AppError::InvalidArgument { .. } => Code::InvalidArgument,
+        AppError::NotFound { .. } => Code::NotFound,
+        AppError::Unavailable(_) => Code::Unavailable,
+        AppError::Internal(_) => Code::Internal,
+    };
+    let mut status = Status::new(code, e.to_string());
+    if let Some(field) = e.field() {
+        if let Ok(v) = field.parse() {
+            status.metadata_mut().insert("swoop-field", v);
+        }
+    }
+    status
+}

@@ -1,0 +1,193 @@
+//! The three gRPC services over the application layer.
+
+use super::convert::*;
+use super::error::status;
+use crate::app::input::{
+    BatchLookupInput, ImportInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput, PlanInput,
+    ReportOutcomeInput, SubmitJobInput,
+};
+use crate::app::App;
+use futures::{Stream, StreamExt};
+use std::pin::Pin;
+use std::sync::Arc;
+use swoop_proto::v1 as pb;
+use tonic::{Request, Response, Status};
+
+type Reply<T> = Result<Response<T>, Status>;
+
+#[derive(Clone)]
+pub struct Api {
+    pub app: Arc<App>,
+}
+
+#[tonic::async_trait]
+impl pb::library_service_server::LibraryService for Api {
+    async fn lookup(&self, req: Request<pb::LookupRequest>) -> Reply<pb::LookupResponse> {
+        let r = req.into_inner();
+        let input = LookupInput {
+            state: r.state.as_ref().map(state_in),
+            closure: r.closure.as_ref().map(closure_in),
+        };
+        let a = self.app.lookup(&input).map_err(status)?;
+        Ok(Response::new(lookup_out(&a)))
+    }
+
+    async fn batch_lookup(&self, req: Request<pb::BatchLookupRequest>) -> Reply<pb::BatchLookupResponse> {
+        let r = req.into_inner();
+        let input = BatchLookupInput {
+            states: r.states.iter().map(state_in).collect(),
+            closure: r.closure.as_ref().map(closure_in),
+        };
+        let answers = self.app.batch_lookup(&input).map_err(status)?;
+        Ok(Response::new(pb::BatchLookupResponse {
+            results: answers.iter().map(lookup_out).collect(),
+        }))
+    }
+
+    async fn get_maneuver(&self, req: Request<pb::GetManeuverRequest>) -> Reply<pb::Maneuver> {
+        let m = self.app.get_maneuver(req.into_inner().id).await.map_err(status)?;
+        Ok(Response::new(maneuver_out(&m)))
+    }
+
+    async fn list_maneuvers(&self, req: Request<pb::ListManeuversRequest>) -> Reply<pb::ListManeuversResponse> {
+        let r = req.into_inner();
+        let input = ListManeuversInput {
+            page_size: r.page_size,
+            page_token: r.page_token,
+            entry_speed_mps: range_in(r.entry_speed_mps.as_ref()),
+            turn_angle_deg: range_in(r.turn_angle_deg.as_ref()),
+            altitude_change_m: range_in(r.altitude_change_m.as_ref()),
+            job_id: r.job_id,
+        };
+        let page = self.app.list_maneuvers(&input).await.map_err(status)?;
+        Ok(Response::new(pb::ListManeuversResponse {
+            maneuvers: page.items.iter().map(maneuver_out).collect(),
+            next_page_token: page.next_page_token,
+        }))
+    }
+
+    async fn get_primitive(&self, req: Request<pb::GetPrimitiveRequest>) -> Reply<pb::PrimitiveRecord> {
+        let p = self.app.get_primitive(req.into_inner().id).await.map_err(status)?;
+        Ok(Response::new(primitive_record_out(&p)))
+    }
+
+    async fn list_primitives(&self, req: Request<pb::ListPrimitivesRequest>) -> Reply<pb::ListPrimitivesResponse> {
+        let r = req.into_inner();
+        let input = ListPrimitivesInput {
+            maneuver_id: r.maneuver_id,
+            page_size: r.page_size,
+            page_token: r.page_token,
+            q: range_in(r.q.as_ref()),
+        };
+        let page = self.app.list_primitives(&input).await.map_err(status)?;
+        Ok(Response::new(pb::ListPrimitivesResponse {
+            primitives: page.items.iter().map(primitive_record_out).collect(),
+            next_page_token: page.next_page_token,
+        }))
+    }
+
+    async fn get_stats(&self, _req: Request<pb::GetStatsRequest>) -> Reply<pb::LibraryStats> {
+        let s = self.app.stats().await.map_err(status)?;
+        Ok(Response::new(stats_out(&s)))
+    }
+
+    async fn export_library(&self, _req: Request<pb::ExportLibraryRequest>) -> Reply<pb::ExportLibraryResponse> {
+        let library_json = self.app.export().await.map_err(status)?;
+        Ok(Response::new(pb::ExportLibraryResponse { library_json }))
+    }
+
+    async fn import_library(&self, req: Request<pb::ImportLibraryRequest>) -> Reply<pb::ImportLibraryResponse> {
+        let r = req.into_inner();
+        let input = ImportInput {
+            library_json: r.library_json,
+            replace: r.replace,
+        };
+        let ids = self.app.import(&input).await.map_err(status)?;
+        let primitives = self.app.stats().await.map_err(status)?.primitives;
+        Ok(Response::new(pb::ImportLibraryResponse {
+            maneuvers: ids.len() as u64,
+            primitives,
+            maneuver_ids: ids,
+        }))
+    }
+
+    async fn report_outcome(&self, req: Request<pb::ReportOutcomeRequest>) -> Reply<pb::ReportOutcomeResponse> {
+        let r = req.into_inner();
+        let input = ReportOutcomeInput {
+            primitive_id: r.primitive_id,
+            reward: r.reward,
+        };
+        let p = self.app.report_outcome(&input).await.map_err(status)?;
+        Ok(Response::new(pb::ReportOutcomeResponse {
+            primitive: Some(primitive_record_out(&p)),
+        }))
+    }
+}
+
+#[tonic::async_trait]
+impl pb::planner_service_server::PlannerService for Api {
+    async fn plan(&self, req: Request<pb::PlanRequest>) -> Reply<pb::PlanResponse> {
+        let r = req.into_inner();
+        let (course, obstacles) = match &r.world {
+            Some(pb::plan_request::World::Course(c)) => (Some(c.clone()), None),
+            Some(pb::plan_request::World::Obstacles(w)) => (None, Some(world_in(w))),
+            None => (None, None),
+        };
+        let input = PlanInput {
+            course,
+            obstacles,
+            start_m: r.start_m.as_ref().map(vec3_in),
+            goal_m: r.goal_m.as_ref().map(vec3_in),
+            speed_scale: r.speed_scale,
+            closure: r.closure.as_ref().map(closure_in),
+            sample_interval_s: (r.sample_interval_s != 0.0).then_some(r.sample_interval_s),
+        };
+        let plan = self.app.plan(input).await.map_err(status)?;
+        Ok(Response::new(plan_out(&plan)))
+    }
+}
+
+type JobStream = Pin<Box<dyn Stream<Item = Result<pb::Job, Status>> + Send + 'static>>;
+
+#[tonic::async_trait]
+impl pb::training_service_server::TrainingService for Api {
+    async fn submit_job(&self, req: Request<pb::SubmitJobRequest>) -> Reply<pb::Job> {
+        let input = SubmitJobInput {
+            spec: req.into_inner().spec.as_ref().map(job_spec_in),
+        };
+        let job = self.app.submit_job(&input).await.map_err(status)?;
+        Ok(Response::new(job_out(&job)))
+    }
+
+    async fn get_job(&self, req: Request<pb::GetJobRequest>) -> Reply<pb::Job> {
+        let job = self.app.get_job(req.into_inner().id).await.map_err(status)?;
+        Ok(Response::new(job_out(&job)))
+    }
+
+    async fn list_jobs(&self, req: Request<pb::ListJobsRequest>) -> Reply<pb::ListJobsResponse> {
+        let r = req.into_inner();
+        let input = ListJobsInput {
+            page_size: r.page_size,
+            page_token: r.page_token,
+            state: job_state_in(r.state),
+        };
+        let page = self.app.list_jobs(&input).await.map_err(status)?;
+        Ok(Response::new(pb::ListJobsResponse {
+            jobs: page.items.iter().map(job_out).collect(),
+            next_page_token: page.next_page_token,
+        }))
+    }
+
+    async fn cancel_job(&self, req: Request<pb::CancelJobRequest>) -> Reply<pb::Job> {
+        let job = self.app.cancel_job(req.into_inner().id).await.map_err(status)?;
+        Ok(Response::new(job_out(&job)))
+    }
+
+    type WatchJobStream = JobStream;
+
+    async fn watch_job(&self, req: Request<pb::WatchJobRequest>) -> Reply<JobStream> {
+        let stream = self.app.watch_job(req.into_inner().id).await.map_err(status)?;
+        let stream = stream.map(|r| r.map(|j| job_out(&j)).map_err(status));
+        Ok(Response::new(Box::pin(stream)))
+    }
+}

@@ -1,0 +1,87 @@
+//! The switch's choice among ε-close states (eq 14), written as core's
+//! brute force writes it, so every tie and every odd value (a NaN Q) is
+//! resolved the same way: offered in id order, an action replaces the best
+//! only when strictly better (higher Q, or equal Q and a smaller distance).
+
+use super::entry::Entry;
+use super::query::Found;
+use super::types::{IndexedAction, Lookup};
+use std::sync::Arc;
+use swoop_core::library::Closure;
+use swoop_core::maneuver::StateDistance;
+
+pub(crate) struct Fold<'c, 'a> {
+    closure: &'c Closure,
+    best: Option<Chosen<'a>>,
+}
+
+/// The winning action, with the action list it was read from (so its Q,
+/// visits and primitive come from one consistent version).
+pub(crate) struct Chosen<'a> {
+    entry: &'a Entry,
+    actions: Arc<Vec<IndexedAction>>,
+    action: usize,
+    distance: StateDistance,
+}
+
+impl<'c, 'a> Fold<'c, 'a> {
+    pub fn new(closure: &'c Closure) -> Self {
+        Self { closure, best: None }
+    }
+
+    /// Offers the actions of one ε-close maneuver; call in ascending id order.
+    pub fn offer(&mut self, entry: &'a Entry, d: StateDistance) {
+        let actions = entry.actions.load_full();
+        for (j, a) in actions.iter().enumerate() {
+            let swift = !self.closure.require_speedup || a.primitive.duration_s < entry.nominal_duration_s;
+            if a.q <= 0.0 || !swift {
+                continue;
+            }
+            let better = match &self.best {
+                None => true,
+                Some(b) => {
+                    let bq = b.actions[b.action].q;
+                    a.q > bq || (a.q == bq && d.dlambda_m < b.distance.dlambda_m)
+                }
+            };
+            if better {
+                self.best = Some(Chosen {
+                    entry,
+                    actions: Arc::clone(&actions),
+                    action: j,
+                    distance: d,
+                });
+            }
+        }
+    }
+
+    pub fn finish(self) -> Option<Chosen<'a>> {
+        self.best
+    }
+}
+
+impl Chosen<'_> {
+    pub fn into_lookup(self) -> Lookup {
+        let a = &self.actions[self.action];
+        Lookup {
+            confident: true,
+            maneuver_id: Some(self.entry.id),
+            maneuver_label: Some(self.entry.label.clone()),
+            distance: Some(self.distance),
+            primitive_id: Some(a.primitive_id),
+            primitive: Some(a.primitive.clone()),
+            q: Some(a.q),
+            visits: Some(a.visits),
+        }
+    }
+}
+
+/// Not confident: the nearest maneuver (if any) and its distance, no action.
+pub(crate) fn not_confident(nearest: Option<Found<'_>>) -> Lookup {
+    Lookup {
+        maneuver_id: nearest.map(|n| n.entry.id),
+        maneuver_label: nearest.map(|n| n.entry.label.clone()),
+        distance: nearest.map(|n| n.distance),
+        ..Lookup::nothing()
+    }
+}

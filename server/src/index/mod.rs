@@ -1,0 +1,138 @@
+//! The server's hot-path state index: answers the confidence switch (eq 14)
+//! for one state well within a 50 Hz control cycle over a million stored
+//! maneuvers, with exactly the answer of core's brute-force
+//! `<Library as PrimitiveSource>::decide` over the same maneuvers in id order.
+//!
+//! - Readers never lock: they load the current immutable [`Snapshot`]
+//!   through an `ArcSwap`. Writers (serialised by a mutex only they take)
+//!   build a new snapshot and swap it in.
+//! - A snapshot is O(log n) immutable segments, LSM-style, each with its own
+//!   k-d tree over (entry speed, shape centroid): an insert indexes only the
+//!   new maneuvers plus the small segments it merges with.
+//! - Q values and visits sit in per-maneuver `ArcSwap` cells shared by every
+//!   snapshot, so `update_action` is a copy of one action list, not a rebuild.
+//! - Pruning is exact: the centroid distance is a lower bound of eq (16)'s
+//!   mean distance (see `centroid`), used with a rounding slack; every answer
+//!   is decided on `ManeuverState::distance` itself, with core's tie rules.
+
+mod centroid;
+mod decide;
+mod entry;
+mod kdtree;
+mod query;
+mod sampled;
+mod segment;
+mod snapshot;
+mod transfer;
+mod types;
+
+#[cfg(test)]
+mod tests;
+
+pub use types::{IndexedAction, IndexedManeuver, Lookup};
+
+use arc_swap::ArcSwap;
+use entry::{unique_entries, Entry};
+use snapshot::Snapshot;
+use std::sync::{Arc, Mutex, MutexGuard};
+use swoop_core::library::Closure;
+use swoop_core::maneuver::ManeuverState;
+
+/// The in-memory index of the stored library (`Send + Sync`; share it in an `Arc`).
+///
+/// Maneuver ids are unique in the index: inserting a maneuver with an id
+/// already present replaces it, and within one batch the later one wins.
+pub struct StateIndex {
+    current: ArcSwap<Snapshot>,
+    /// Held by writers only, so no write is lost between load and swap.
+    writer: Mutex<()>,
+}
+
+impl StateIndex {
+    /// An empty index.
+    pub fn new() -> Self {
+        Self::of(Snapshot::default())
+    }
+
+    pub fn from_maneuvers(ms: Vec<IndexedManeuver>) -> Self {
+        Self::of(Snapshot::of_entries(unique_entries(ms)))
+    }
+
+    fn of(snapshot: Snapshot) -> Self {
+        Self {
+            current: ArcSwap::from_pointee(snapshot),
+            writer: Mutex::new(()),
+        }
+    }
+
+    fn write_lock(&self) -> MutexGuard<'_, ()> {
+        // The mutex guards no data, so a writer that panicked left nothing half-done.
+        self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    /// Adds maneuvers (typically with ids larger than all present) while
+    /// readers go on with the previous snapshot.
+    pub fn insert(&self, ms: Vec<IndexedManeuver>) {
+        let batch = unique_entries(ms);
+        if batch.is_empty() {
+            return;
+        }
+        let _writer = self.write_lock();
+        let next = self.current.load().with_inserted(batch);
+        self.current.store(Arc::new(next));
+    }
+
+    /// Sets one action's Q and visits; false if the maneuver or the action is unknown.
+    pub fn update_action(&self, maneuver_id: i64, primitive_id: i64, q: f64, visits: u64) -> bool {
+        let _writer = self.write_lock();
+        let snapshot = self.current.load();
+        let Some(entry) = snapshot.find(maneuver_id) else {
+            return false;
+        };
+        update_in(entry, primitive_id, q, visits)
+    }
+
+    /// Replaces the whole library (e.g. after an import); built before the swap.
+    pub fn replace_all(&self, ms: Vec<IndexedManeuver>) {
+        let next = Arc::new(Snapshot::of_entries(unique_entries(ms)));
+        let _writer = self.write_lock();
+        self.current.store(next);
+    }
+
+    /// The switch's answer for `state` under `closure`, as core's `Library::decide` gives it.
+    pub fn lookup(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
+        self.current.load().lookup(state, closure)
+    }
+
+    pub fn maneuver_count(&self) -> usize {
+        self.current.load().maneuver_count()
+    }
+
+    pub fn primitive_count(&self) -> usize {
+        self.current.load().primitive_count()
+    }
+
+    #[cfg(test)]
+    fn segment_sizes(&self) -> Vec<usize> {
+        self.current.load().segment_sizes()
+    }
+}
+
+impl Default for StateIndex {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Copy-on-write of one entry's action list (the first action with that id).
+fn update_in(entry: &Entry, primitive_id: i64, q: f64, visits: u64) -> bool {
+    let actions = entry.actions.load();
+    let Some(j) = actions.iter().position(|a| a.primitive_id == primitive_id) else {
+        return false;
+    };
+    let mut next = Vec::clone(&actions);
+    next[j].q = q;
+    next[j].visits = visits;
+    entry.actions.store(Arc::new(next));
+    true
+}

@@ -1,0 +1,163 @@
+//! One immutable version of the index: a list of segments, and the lookup
+//! over them.
+//!
+//! Segments are kept LSM-style, largest (oldest) first, each more than
+//! [`MERGE_RATIO`] times the size of the next: an insert adds a segment and
+//! merges it with its predecessors while they are not that much larger. So a
+//! snapshot of n maneuvers has at most log₂ n + 1 segments, and each
+//! maneuver is re-indexed O(log n) times over its life, never on a Q update.
+
+use super::centroid::is_regular;
+use super::decide::{not_confident, Fold};
+use super::entry::Entry;
+use super::query::{Found, Query};
+use super::segment::Segment;
+use super::types::Lookup;
+use std::collections::HashSet;
+use std::sync::Arc;
+use swoop_core::library::Closure;
+use swoop_core::maneuver::ManeuverState;
+
+/// A segment survives an insert only if it is more than this many times larger than the one after it.
+const MERGE_RATIO: usize = 2;
+
+#[derive(Clone, Default)]
+pub(crate) struct Snapshot {
+    segments: Vec<Arc<Segment>>,
+    maneuver_count: usize,
+    primitive_count: usize,
+    irregular_count: usize,
+}
+
+impl Snapshot {
+    /// One segment over `entries` (ids unique).
+    pub fn of_entries(entries: Vec<Arc<Entry>>) -> Snapshot {
+        if entries.is_empty() {
+            return Snapshot::default();
+        }
+        Snapshot::of_segments(vec![Arc::new(Segment::build(entries))])
+    }
+
+    fn of_segments(segments: Vec<Arc<Segment>>) -> Snapshot {
+        Snapshot {
+            maneuver_count: segments.iter().map(|s| s.len()).sum(),
+            primitive_count: segments.iter().map(|s| s.primitive_count()).sum(),
+            irregular_count: segments.iter().map(|s| s.irregular_count()).sum(),
+            segments,
+        }
+    }
+
+    pub fn maneuver_count(&self) -> usize {
+        self.maneuver_count
+    }
+
+    pub fn primitive_count(&self) -> usize {
+        self.primitive_count
+    }
+
+    #[cfg(test)]
+    pub fn segment_sizes(&self) -> Vec<usize> {
+        self.segments.iter().map(|s| s.len()).collect()
+    }
+
+    pub fn find(&self, id: i64) -> Option<&Arc<Entry>> {
+        self.segments.iter().find_map(|s| s.find(id))
+    }
+
+    /// This snapshot plus `batch` (ids unique within it). A batch that
+    /// repeats a stored id replaces that maneuver, which rebuilds the whole
+    /// index once (the store never does this in normal operation).
+    pub fn with_inserted(&self, batch: Vec<Arc<Entry>>) -> Snapshot {
+        if batch.is_empty() {
+            return self.clone();
+        }
+        if batch.iter().any(|e| self.find(e.id).is_some()) {
+            let replaced: HashSet<i64> = batch.iter().map(|e| e.id).collect();
+            let mut all: Vec<Arc<Entry>> = self
+                .segments
+                .iter()
+                .flat_map(|s| s.entries())
+                .filter(|e| !replaced.contains(&e.id))
+                .cloned()
+                .collect();
+            all.extend(batch);
+            return Snapshot::of_entries(all);
+        }
+        let mut segments = self.segments.clone();
+        let mut pending = batch;
+        while let Some(last) = segments.last() {
+            if last.len() > MERGE_RATIO * pending.len() {
+                break;
+            }
+            pending.extend(last.entries().iter().cloned());
+            segments.pop();
+        }
+        segments.push(Arc::new(Segment::build(pending)));
+        Snapshot::of_segments(segments)
+    }
+
+    pub fn lookup(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
+        if self.maneuver_count == 0 {
+            return Lookup::nothing();
+        }
+        if self.irregular_count > 0 || !is_regular(state) {
+            return self.brute_force(state, closure);
+        }
+        let query = Query::new(state, closure);
+        let mut close = Vec::new();
+        for segment in &self.segments {
+            segment.collect_close(&query, &mut close);
+        }
+        // Ids are unique, so this is core's scan order.
+        close.sort_unstable_by_key(|f| f.entry.id);
+        let mut fold = Fold::new(closure);
+        for f in &close {
+            fold.offer(f.entry, f.distance);
+        }
+        match fold.finish() {
+            Some(chosen) => chosen.into_lookup(),
+            None => not_confident(self.nearest(&query)),
+        }
+    }
+
+    /// The nearest regular entry by shape distance, first by id on ties.
+    fn nearest<'a>(&'a self, query: &Query) -> Option<Found<'a>> {
+        let mut best = None;
+        if let Some(tb) = &query.tree_bound {
+            for segment in &self.segments {
+                segment.improve_nearest(query, tb, &mut best);
+            }
+        } else {
+            for segment in &self.segments {
+                segment.seed_nearest(query, &mut best);
+            }
+            for segment in &self.segments {
+                segment.scan_nearest(query, &mut best);
+            }
+        }
+        best
+    }
+
+    /// Core's loop itself, over every entry in id order: the answer when
+    /// some state is non-finite or huge, where bounds prove nothing.
+    fn brute_force(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
+        let mut all: Vec<&Arc<Entry>> = self.segments.iter().flat_map(|s| s.entries()).collect();
+        all.sort_unstable_by_key(|e| e.id);
+        let mut fold = Fold::new(closure);
+        let mut nearest: Option<Found> = None;
+        for entry in all {
+            let d = state.distance(&entry.state, closure.samples);
+            if nearest.is_none_or(|n| d.dlambda_m < n.distance.dlambda_m) {
+                nearest = Some(Found { entry, distance: d });
+            }
+            if d.du_mps > closure.epsilon_u_mps || d.dlambda_m > closure.epsilon_lambda_m {
+                continue;
+            }
+            fold.offer(entry, d);
+        }
+        match fold.finish() {
+            Some(chosen) => chosen.into_lookup(),
+            None => not_confident(nearest),
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! Lookups equal core's brute force, field by field.
+
+use super::gen::{check_queries, Gen, Reference};
+use crate::index::{IndexedManeuver, Lookup, StateIndex};
+use swoop_core::library::Closure;
+
+#[test]
+fn empty_index_answers_nothing() {
+    let mut gen = Gen::new(1);
+    let index = StateIndex::new();
+    for _ in 0..20 {
+        let (state, closure) = (gen.state(), gen.closure());
+        assert_eq!(index.lookup(&state, &closure), Lookup::nothing());
+    }
+    assert_eq!((index.maneuver_count(), index.primitive_count()), (0, 0));
+    assert_eq!(
+        StateIndex::default().lookup(&gen.state(), &Closure::default()),
+        Lookup::nothing()
+    );
+}
+
+#[test]
+fn matches_brute_force_on_random_libraries() {
+    for (seed, size, queries) in [(10, 0, 50), (11, 1, 200), (12, 50, 600), (13, 5000, 400)] {
+        let mut gen = Gen::new(seed);
+        let ms = gen.maneuvers(size);
+        let reference = Reference::new(&ms);
+        let index = StateIndex::from_maneuvers(gen.shuffled(&ms));
+        assert_eq!(index.maneuver_count(), size);
+        assert_eq!(index.primitive_count(), reference.library.primitive_count());
+        let tally = check_queries(&mut gen, &index, &reference, queries);
+        if size >= 50 {
+            assert!(tally.confident > queries / 10, "size {size}: {tally:?}");
+            assert!(tally.not_confident > queries / 10, "size {size}: {tally:?}");
+        }
+    }
+}
+
+#[test]
+fn ties_on_q_and_distance_go_to_the_earlier_maneuver_and_action() {
+    let mut gen = Gen::new(20);
+    // Few distinct states, each stored many times, all actions with Q 1 or 2.
+    let states: Vec<_> = (0..5).map(|_| gen.state()).collect();
+    let mut ms: Vec<IndexedManeuver> = Vec::new();
+    for k in 0..300 {
+        let mut m = gen.maneuver(states[k % states.len()].clone());
+        for a in &mut m.actions {
+            a.q = if k % 3 == 0 { 2.0 } else { 1.0 };
+        }
+        ms.push(m);
+    }
+    let reference = Reference::new(&ms);
+    let index = StateIndex::from_maneuvers(gen.shuffled(&ms));
+    for s in &states {
+        for closure in [
+            Closure::default(),
+            Closure {
+                require_speedup: false,
+                ..Closure::default()
+            },
+            Closure {
+                samples: 9,
+                ..Closure::default()
+            },
+        ] {
+            let got = index.lookup(s, &closure);
+            assert!(got.confident);
+            assert_eq!(got, reference.expected(s, &closure));
+        }
+    }
+    check_queries(&mut gen, &index, &reference, 300);
+}
+
+#[test]
+fn matches_brute_force_at_other_sample_counts() {
+    let mut gen = Gen::new(30);
+    let ms = gen.maneuvers(2000);
+    let reference = Reference::new(&ms);
+    let index = StateIndex::from_maneuvers(ms.clone());
+    for k in 0..300 {
+        let state = gen.query(&ms);
+        let mut closure = gen.closure();
+        closure.samples = [0, 1, 2, 3, 5, 19, 21, 50][k % 8];
+        assert_eq!(
+            index.lookup(&state, &closure),
+            reference.expected(&state, &closure),
+            "{closure:?}"
+        );
+    }
+}
+
+#[test]
+fn odd_closures_match_brute_force() {
+    let mut gen = Gen::new(40);
+    let ms = gen.maneuvers(300);
+    let reference = Reference::new(&ms);
+    let index = StateIndex::from_maneuvers(ms.clone());
+    let odd = [f64::NAN, f64::INFINITY, -0.0, -1.0, 1e300];
+    for k in 0..200 {
+        let state = gen.query(&ms);
+        let closure = Closure {
+            epsilon_u_mps: odd[k % odd.len()],
+            epsilon_lambda_m: odd[(k / odd.len()) % odd.len()],
+            samples: [20, 4][k % 2],
+            require_speedup: k % 3 == 0,
+        };
+        assert_eq!(
+            index.lookup(&state, &closure),
+            reference.expected(&state, &closure),
+            "{closure:?}"
+        );
+    }
+}
+
+/// Compares with NaN equal to NaN (Debug prints floats exactly, and NaN as NaN).
+fn same(a: &Lookup, b: &Lookup) -> bool {
+    format!("{a:?}") == format!("{b:?}")
+}
+
+#[test]
+fn non_finite_and_huge_values_match_brute_force() {
+    let mut gen = Gen::new(50);
+    let mut ms = gen.maneuvers(200);
+    // A NaN Q is not ≤ 0, so core lets it compete (and it never loses once best).
+    for m in ms.iter_mut().step_by(7) {
+        if let Some(a) = m.actions.first_mut() {
+            a.q = f64::NAN;
+        }
+    }
+    let clean = StateIndex::from_maneuvers(ms.clone());
+    let clean_reference = Reference::new(&ms);
+    for _ in 0..200 {
+        let (state, closure) = (gen.query(&ms), gen.closure());
+        let expected = clean_reference.expected(&state, &closure);
+        assert!(same(&clean.lookup(&state, &closure), &expected), "{expected:?}");
+    }
+    // Stored states that defeat bounds: NaN, infinite, astronomically far.
+    ms[3].state.shape_m[2].x = f64::NAN;
+    ms[40].state.entry_speed_mps = f64::INFINITY;
+    ms[77].state.shape_m[4].y = 1e200;
+    let index = StateIndex::from_maneuvers(ms.clone());
+    let reference = Reference::new(&ms);
+    for k in 0..200 {
+        let mut state = gen.query(&ms);
+        if k % 10 == 0 {
+            state.shape_m[1].z = f64::NAN;
+        }
+        let closure = gen.closure();
+        let expected = reference.expected(&state, &closure);
+        assert!(same(&index.lookup(&state, &closure), &expected), "{expected:?}");
+    }
+    // A non-finite query on a clean index takes the same fallback.
+    let mut state = gen.query(&ms);
+    state.entry_speed_mps = f64::NAN;
+    let expected = clean_reference.expected(&state, &Closure::default());
+    assert!(same(&clean.lookup(&state, &Closure::default()), &expected));
+}

@@ -1,0 +1,8 @@
+//! The index against its definition: core's brute-force `Library::decide`.
+
+mod concurrency;
+mod equivalence;
+mod gen;
+mod prof;
+mod scale;
+mod writes;

@@ -1,0 +1,59 @@
+//! The index's public data: what goes in (maneuvers with their actions, as
+//! the store keeps them, with store ids) and what a lookup answers.
+
+use swoop_core::maneuver::{ManeuverState, StateDistance};
+use swoop_core::primitive::Primitive;
+
+/// One stored action (primitive) as the index sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IndexedAction {
+    /// The store's id of this action; `update_action` finds it by this id.
+    pub primitive_id: i64,
+    pub primitive: Primitive,
+    /// Running mean of the rewards (eq 7).
+    pub q: f64,
+    pub visits: u64,
+}
+
+/// One stored maneuver (state) with its actions, in store order (actions by ordinal).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IndexedManeuver {
+    /// The store's id; the index orders maneuvers by it, as core's library orders them by position.
+    pub id: i64,
+    pub label: String,
+    pub state: ManeuverState,
+    /// Nominal duration of the maneuver, for `Closure::require_speedup`.
+    pub nominal_duration_s: f64,
+    pub actions: Vec<IndexedAction>,
+}
+
+/// The answer to a lookup: same content as core's `Decision`, with store ids.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lookup {
+    /// ξ: an ε-close state with a qualifying positive-Q action exists.
+    pub confident: bool,
+    /// The chosen maneuver, or the nearest one (by shape distance) when not confident.
+    pub maneuver_id: Option<i64>,
+    pub maneuver_label: Option<String>,
+    pub distance: Option<StateDistance>,
+    pub primitive_id: Option<i64>,
+    pub primitive: Option<Primitive>,
+    pub q: Option<f64>,
+    pub visits: Option<u64>,
+}
+
+impl Lookup {
+    /// The answer of an empty index: not confident, nothing nearest.
+    pub(crate) fn nothing() -> Self {
+        Self {
+            confident: false,
+            maneuver_id: None,
+            maneuver_label: None,
+            distance: None,
+            primitive_id: None,
+            primitive: None,
+            q: None,
+            visits: None,
+        }
+    }
+}

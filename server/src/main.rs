@@ -1,0 +1,56 @@
+//! `swoop-server`: the planning service binary.
+
+use clap::Parser;
+use std::io::Write;
+use swoop_server::config::Args;
+use swoop_server::server::start;
+use tracing_subscriber::EnvFilter;
+
+#[tokio::main]
+async fn main() {
+    if let Err(e) = run().await {
+        eprintln!("swoop-server: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+async fn run() -> anyhow::Result<()> {
+    let settings = Args::parse().resolve()?;
+    let filter = EnvFilter::try_from_env("SWOOP_LOG").unwrap_or_else(|_| EnvFilter::new("info"));
+    // Logs go to stderr; stdout carries only the `listening` line.
+    let logs = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    if settings.json_logs {
+        logs.json().init();
+    } else {
+        logs.init();
+    }
+    let server = start(settings.server).await?;
+    {
+        let mut out = std::io::stdout().lock();
+        writeln!(
+            out,
+            "swoop-server listening grpc={} http={}",
+            server.grpc_addr, server.http_addr
+        )?;
+        out.flush()?;
+    }
+    shutdown_signal().await;
+    server.shutdown().await
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            .expect("installing a SIGTERM handler");
+        tokio::select! {
+            _ = ctrl_c => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = ctrl_c.await;
+}

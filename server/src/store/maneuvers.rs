@@ -1,0 +1,420 @@
+//! Maneuvers and their primitives: writes (import, a training job's result,
+//! a reported outcome) and the reads behind the library endpoints.
+
+use super::rows::{primitive_of, profile_to_text, shape_to_text, state_of};
+use super::time::now_rfc3339;
+use super::{Store, StoreError, StoreResult};
+use crate::index::{IndexedAction, IndexedManeuver};
+use crate::model::{LibraryStats, ManeuverRecord, PrimitiveRecord, Range};
+use sqlx::sqlite::SqliteRow;
+use sqlx::{AssertSqlSafe, Row, Sqlite, Transaction};
+use swoop_core::learning::{ActionRecord, LearnedManeuver};
+use swoop_core::library::Library;
+
+/// A maneuver to write, and the job item it is the result of (if any).
+pub struct NewManeuver<'a> {
+    pub learned: &'a LearnedManeuver,
+    pub job: Option<(i64, u32)>,
+}
+
+/// Filters of a maneuver listing; ranges are inclusive.
+#[derive(Debug, Clone, Default)]
+pub struct ManeuverFilter {
+    pub entry_speed_mps: Range,
+    pub turn_angle_deg: Range,
+    pub altitude_change_m: Range,
+    pub job_id: Option<i64>,
+}
+
+const MANEUVER_COLUMNS: &str = "m.id, m.label, m.entry_speed_mps, m.shape_m, m.nominal_duration_s, \
+     m.turn_angle_deg, m.altitude_change_m, m.job_id, \
+     (SELECT COUNT(*) FROM primitives p WHERE p.maneuver_id = m.id) AS primitive_count, \
+     (SELECT MAX(q) FROM primitives p WHERE p.maneuver_id = m.id) AS best_q";
+
+fn maneuver_of(row: &SqliteRow) -> StoreResult<ManeuverRecord> {
+    Ok(ManeuverRecord {
+        id: row.try_get("id")?,
+        label: row.try_get("label")?,
+        state: state_of(row)?,
+        nominal_duration_s: row.try_get("nominal_duration_s")?,
+        turn_angle_deg: row.try_get("turn_angle_deg")?,
+        altitude_change_m: row.try_get("altitude_change_m")?,
+        job_id: row.try_get("job_id")?,
+        primitive_count: row.try_get::<i64, _>("primitive_count")? as u32,
+        best_q: row.try_get("best_q")?,
+        primitives: Vec::new(),
+    })
+}
+
+/// Insert one maneuver with its actions; `None` if the job item was already
+/// written (its primitives are then not written again).
+pub(super) async fn insert_maneuver(
+    tx: &mut Transaction<'_, Sqlite>,
+    new: &NewManeuver<'_>,
+) -> StoreResult<Option<IndexedManeuver>> {
+    let m = new.learned;
+    let angle = m.state.turn_angle_deg();
+    let climb = m.state.altitude_change_m();
+    let id: Option<i64> = sqlx::query_scalar(
+        "INSERT INTO maneuvers (label, entry_speed_mps, shape_m, nominal_duration_s, turn_angle_deg, \
+         altitude_change_m, job_id, job_item, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) \
+         ON CONFLICT (job_id, job_item) DO NOTHING RETURNING id",
+    )
+    .bind(&m.label)
+    .bind(m.state.entry_speed_mps)
+    .bind(shape_to_text(&m.state.shape_m))
+    .bind(m.nominal_duration_s)
+    .bind(angle)
+    .bind(climb)
+    .bind(new.job.map(|(j, _)| j))
+    .bind(new.job.map(|(_, i)| i as i64))
+    .bind(now_rfc3339())
+    .fetch_optional(&mut **tx)
+    .await?;
+    let Some(id) = id else { return Ok(None) };
+    sqlx::query(
+        "INSERT INTO maneuver_space (id, min_speed_mps, max_speed_mps, min_angle_deg, max_angle_deg, \
+         min_climb_m, max_climb_m) VALUES (?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(id)
+    .bind(m.state.entry_speed_mps)
+    .bind(m.state.entry_speed_mps)
+    .bind(angle)
+    .bind(angle)
+    .bind(climb)
+    .bind(climb)
+    .execute(&mut **tx)
+    .await?;
+    let mut actions = Vec::with_capacity(m.actions.len());
+    for (ordinal, a) in m.actions.iter().enumerate() {
+        let pid: i64 = sqlx::query_scalar(
+            "INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+        )
+        .bind(id)
+        .bind(ordinal as i64)
+        .bind(a.primitive.duration_s)
+        .bind(profile_to_text(&a.primitive.roll_rad))
+        .bind(profile_to_text(&a.primitive.pitch_rad))
+        .bind(profile_to_text(&a.primitive.yaw_rate_radps))
+        .bind(a.q)
+        .bind(a.visits as i64)
+        .fetch_one(&mut **tx)
+        .await?;
+        actions.push(IndexedAction {
+            primitive_id: pid,
+            primitive: a.primitive.clone(),
+            q: a.q,
+            visits: a.visits,
+        });
+    }
+    Ok(Some(IndexedManeuver {
+        id,
+        label: m.label.clone(),
+        state: m.state.clone(),
+        nominal_duration_s: m.nominal_duration_s,
+        actions,
+    }))
+}
+
+impl Store {
+    /// Add a library file's maneuvers (after deleting every stored one, with
+    /// `replace`), in one transaction: all of it lands or none.
+    pub async fn import(&self, library: &Library, replace: bool) -> StoreResult<Vec<IndexedManeuver>> {
+        let mut tx = self.write.begin().await?;
+        if replace {
+            sqlx::query("DELETE FROM primitives").execute(&mut *tx).await?;
+            sqlx::query("DELETE FROM maneuver_space").execute(&mut *tx).await?;
+            sqlx::query("DELETE FROM maneuvers").execute(&mut *tx).await?;
+        }
+        let mut out = Vec::with_capacity(library.maneuvers.len());
+        for learned in &library.maneuvers {
+            let new = NewManeuver { learned, job: None };
+            out.push(
+                insert_maneuver(&mut tx, &new)
+                    .await?
+                    .expect("a maneuver without a job item always inserts"),
+            );
+        }
+        tx.commit().await?;
+        Ok(out)
+    }
+
+    pub async fn get_maneuver(&self, id: i64) -> StoreResult<Option<ManeuverRecord>> {
+        let sql = format!("SELECT {MANEUVER_COLUMNS} FROM maneuvers m WHERE m.id = ?");
+        let Some(row) = sqlx::query(AssertSqlSafe(sql))
+            .bind(id)
+            .fetch_optional(&self.read)
+            .await?
+        else {
+            return Ok(None);
+        };
+        let mut m = maneuver_of(&row)?;
+        m.primitives = sqlx::query("SELECT * FROM primitives WHERE maneuver_id = ? ORDER BY ordinal")
+            .bind(id)
+            .fetch_all(&self.read)
+            .await?
+            .iter()
+            .map(primitive_of)
+            .collect::<StoreResult<_>>()?;
+        Ok(Some(m))
+    }
+
+    /// Maneuvers with id > `after_id` matching `filter`, by id. The ranges
+    /// go to the R*Tree (whose 32-bit bounds are rounded outward, so it
+    /// never misses a row) and are then applied exactly to the stored values.
+    pub async fn list_maneuvers(
+        &self,
+        filter: &ManeuverFilter,
+        after_id: i64,
+        limit: u32,
+    ) -> StoreResult<Vec<ManeuverRecord>> {
+        let mut sql = format!("SELECT {MANEUVER_COLUMNS} FROM maneuvers m");
+        let mut conditions = vec!["m.id > ?".to_string()];
+        let mut binds: Vec<f64> = Vec::new();
+        let ranges = [
+            (&filter.entry_speed_mps, "speed_mps", "entry_speed_mps"),
+            (&filter.turn_angle_deg, "angle_deg", "turn_angle_deg"),
+            (&filter.altitude_change_m, "climb_m", "altitude_change_m"),
+        ];
+        if ranges.iter().any(|(r, _, _)| r.min.is_some() || r.max.is_some()) {
+            sql.push_str(" JOIN maneuver_space s ON s.id = m.id");
+        }
+        for (range, space, column) in ranges {
+            if let Some(lo) = range.min {
+                conditions.push(format!("s.max_{space} >= ?"));
+                conditions.push(format!("m.{column} >= ?"));
+                binds.extend([lo, lo]);
+            }
+            if let Some(hi) = range.max {
+                conditions.push(format!("s.min_{space} <= ?"));
+                conditions.push(format!("m.{column} <= ?"));
+                binds.extend([hi, hi]);
+            }
+        }
+        if filter.job_id.is_some() {
+            conditions.push("m.job_id = ?".into());
+        }
+        sql.push_str(&format!(" WHERE {} ORDER BY m.id LIMIT ?", conditions.join(" AND ")));
+        let mut query = sqlx::query(AssertSqlSafe(sql)).bind(after_id);
+        for b in binds {
+            query = query.bind(b);
+        }
+        if let Some(job) = filter.job_id {
+            query = query.bind(job);
+        }
+        query
+            .bind(limit as i64)
+            .fetch_all(&self.read)
+            .await?
+            .iter()
+            .map(maneuver_of)
+            .collect()
+    }
+
+    pub async fn get_primitive(&self, id: i64) -> StoreResult<Option<PrimitiveRecord>> {
+        sqlx::query("SELECT * FROM primitives WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.read)
+            .await?
+            .as_ref()
+            .map(primitive_of)
+            .transpose()
+    }
+
+    pub async fn list_primitives(
+        &self,
+        maneuver_id: Option<i64>,
+        q: Range,
+        after_id: i64,
+        limit: u32,
+    ) -> StoreResult<Vec<PrimitiveRecord>> {
+        sqlx::query(
+            "SELECT * FROM primitives WHERE id > ?1 AND (?2 IS NULL OR maneuver_id = ?2) \
+             AND (?3 IS NULL OR q >= ?3) AND (?4 IS NULL OR q <= ?4) ORDER BY id LIMIT ?5",
+        )
+        .bind(after_id)
+        .bind(maneuver_id)
+        .bind(q.min)
+        .bind(q.max)
+        .bind(limit as i64)
+        .fetch_all(&self.read)
+        .await?
+        .iter()
+        .map(primitive_of)
+        .collect()
+    }
+
+    pub async fn maneuver_exists(&self, id: i64) -> StoreResult<bool> {
+        Ok(
+            sqlx::query_scalar::<_, i64>("SELECT COUNT(*) FROM maneuvers WHERE id = ?")
+                .bind(id)
+                .fetch_one(&self.read)
+                .await?
+                > 0,
+        )
+    }
+
+    pub async fn stats(&self) -> StoreResult<LibraryStats> {
+        let row = sqlx::query(
+            "SELECT COUNT(*) AS n, MIN(entry_speed_mps) AS u0, MAX(entry_speed_mps) AS u1, \
+             MIN(turn_angle_deg) AS a0, MAX(turn_angle_deg) AS a1, \
+             MIN(altitude_change_m) AS z0, MAX(altitude_change_m) AS z1 FROM maneuvers",
+        )
+        .fetch_one(&self.read)
+        .await?;
+        let prims = sqlx::query(
+            "SELECT COUNT(*) AS n, COALESCE(SUM(visits), 0) AS visits, \
+             COUNT(DISTINCT CASE WHEN q > 0 THEN maneuver_id END) AS confident FROM primitives",
+        )
+        .fetch_one(&self.read)
+        .await?;
+        let range = |lo: &str, hi: &str| -> StoreResult<Range> {
+            Ok(Range {
+                min: row.try_get(lo)?,
+                max: row.try_get(hi)?,
+            })
+        };
+        Ok(LibraryStats {
+            maneuvers: row.try_get::<i64, _>("n")? as u64,
+            primitives: prims.try_get::<i64, _>("n")? as u64,
+            confident_maneuvers: prims.try_get::<i64, _>("confident")? as u64,
+            total_visits: prims.try_get::<i64, _>("visits")? as u64,
+            entry_speed_mps: range("u0", "u1")?,
+            turn_angle_deg: range("a0", "a1")?,
+            altitude_change_m: range("z0", "z1")?,
+            index_maneuvers: 0,
+        })
+    }
+
+    /// Every maneuver with its actions, by id (actions by ordinal): what the
+    /// in-memory index is built from.
+    pub async fn load_all(&self) -> StoreResult<Vec<IndexedManeuver>> {
+        let maneuvers =
+            sqlx::query("SELECT id, label, entry_speed_mps, shape_m, nominal_duration_s FROM maneuvers ORDER BY id")
+                .fetch_all(&self.read)
+                .await?;
+        let primitives = sqlx::query("SELECT * FROM primitives ORDER BY maneuver_id, ordinal")
+            .fetch_all(&self.read)
+            .await?;
+        let mut out: Vec<IndexedManeuver> = Vec::with_capacity(maneuvers.len());
+        for row in &maneuvers {
+            out.push(IndexedManeuver {
+                id: row.try_get("id")?,
+                label: row.try_get("label")?,
+                state: state_of(row)?,
+                nominal_duration_s: row.try_get("nominal_duration_s")?,
+                actions: Vec::new(),
+            });
+        }
+        // Both lists are sorted by maneuver id: merge.
+        let mut at = 0;
+        for row in &primitives {
+            let p = primitive_of(row)?;
+            while at < out.len() && out[at].id < p.maneuver_id {
+                at += 1;
+            }
+            let Some(m) = out.get_mut(at).filter(|m| m.id == p.maneuver_id) else {
+                return Err(StoreError::Corrupt(format!(
+                    "primitive {} belongs to no maneuver ({})",
+                    p.id, p.maneuver_id
+                )));
+            };
+            m.actions.push(IndexedAction {
+                primitive_id: p.id,
+                primitive: p.primitive,
+                q: p.q,
+                visits: p.visits,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The whole library in file form, maneuvers by id.
+    pub async fn export(&self) -> StoreResult<Library> {
+        let all = self.load_all().await?;
+        Ok(Library {
+            maneuvers: all.into_iter().map(learned_of).collect(),
+        })
+    }
+
+    /// The maneuvers a job wrote, by job item: a job's library so far.
+    pub async fn job_results(&self, job_id: i64) -> StoreResult<Vec<(u32, LearnedManeuver)>> {
+        let ids: Vec<(i64, i64)> =
+            sqlx::query_as("SELECT id, job_item FROM maneuvers WHERE job_id = ? ORDER BY job_item")
+                .bind(job_id)
+                .fetch_all(&self.read)
+                .await?;
+        let mut out = Vec::with_capacity(ids.len());
+        for (id, item) in ids {
+            let m = self
+                .get_maneuver(id)
+                .await?
+                .ok_or_else(|| StoreError::Corrupt(format!("maneuver {id} vanished")))?;
+            out.push((
+                item as u32,
+                LearnedManeuver {
+                    label: m.label,
+                    state: m.state,
+                    nominal_duration_s: m.nominal_duration_s,
+                    actions: m
+                        .primitives
+                        .into_iter()
+                        .map(|p| ActionRecord {
+                            primitive: p.primitive,
+                            q: p.q,
+                            visits: p.visits,
+                        })
+                        .collect(),
+                },
+            ));
+        }
+        Ok(out)
+    }
+
+    /// Eq (7) for one more observed reward of a primitive.
+    pub async fn report_outcome(&self, primitive_id: i64, reward: f64) -> StoreResult<Option<PrimitiveRecord>> {
+        let mut tx = self.write.begin().await?;
+        let Some(row) = sqlx::query("SELECT * FROM primitives WHERE id = ?")
+            .bind(primitive_id)
+            .fetch_optional(&mut *tx)
+            .await?
+        else {
+            return Ok(None);
+        };
+        let mut p = primitive_of(&row)?;
+        let mut record = ActionRecord {
+            primitive: p.primitive.clone(),
+            q: p.q,
+            visits: p.visits,
+        };
+        record.update(reward);
+        sqlx::query("UPDATE primitives SET q = ?, visits = ? WHERE id = ?")
+            .bind(record.q)
+            .bind(record.visits as i64)
+            .bind(primitive_id)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        p.q = record.q;
+        p.visits = record.visits;
+        Ok(Some(p))
+    }
+}
+
+fn learned_of(m: IndexedManeuver) -> LearnedManeuver {
+    LearnedManeuver {
+        label: m.label,
+        state: m.state,
+        nominal_duration_s: m.nominal_duration_s,
+        actions: m
+            .actions
+            .into_iter()
+            .map(|a| ActionRecord {
+                primitive: a.primitive,
+                q: a.q,
+                visits: a.visits,
+            })
+            .collect(),
+    }
+}

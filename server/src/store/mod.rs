@@ -1,0 +1,83 @@
+//! The library store: one SQLite file (WAL) holding maneuvers, primitives
+//! and training jobs, with the state space indexed by an R*Tree.
+//!
+//! Write discipline: every write goes through a pool of exactly one
+//! connection, so writers queue inside the process instead of racing for
+//! SQLite's lock, and no caller ever sees SQLITE_BUSY; readers use their own
+//! pool and, under WAL, never block the writer nor wait for it.
+
+mod jobs;
+mod maneuvers;
+mod rows;
+pub mod time;
+
+pub use jobs::{ClaimedJob, ItemCommit, JobListFilter};
+pub use maneuvers::{ManeuverFilter, NewManeuver};
+
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
+use std::str::FromStr;
+use std::time::Duration;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("database error: {0}")]
+    Database(#[from] sqlx::Error),
+    #[error("database migration failed: {0}")]
+    Migration(#[from] sqlx::migrate::MigrateError),
+    #[error("stored data is corrupt: {0}")]
+    Corrupt(String),
+    #[error("invalid database URL `{url}`: {message}")]
+    Url { url: String, message: String },
+}
+
+pub type StoreResult<T> = Result<T, StoreError>;
+
+#[derive(Clone)]
+pub struct Store {
+    read: SqlitePool,
+    write: SqlitePool,
+}
+
+impl Store {
+    /// Open (creating if missing) the database at `url` and apply the
+    /// migrations of `migrations/`.
+    pub async fn open(url: &str) -> StoreResult<Store> {
+        let options = SqliteConnectOptions::from_str(url)
+            .map_err(|e| StoreError::Url {
+                url: url.into(),
+                message: e.to_string(),
+            })?
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            // Durable at WAL checkpoints; a crash loses at most the last
+            // transactions, never consistency.
+            .synchronous(SqliteSynchronous::Normal)
+            .foreign_keys(true)
+            // A belt to the single writer's braces: another process (a backup
+            // tool) holding the lock briefly makes us wait, not fail.
+            .busy_timeout(Duration::from_secs(30));
+        let write = SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(options.clone())
+            .await?;
+        sqlx::migrate!("../migrations").run(&write).await?;
+        let read = SqlitePoolOptions::new()
+            .max_connections(8)
+            .connect_with(options.read_only(true))
+            .await?;
+        Ok(Store { read, write })
+    }
+
+    /// Flush the WAL into the main file (on shutdown, so the file alone is the library).
+    pub async fn checkpoint(&self) -> StoreResult<()> {
+        sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+            .execute(&self.write)
+            .await?;
+        Ok(())
+    }
+
+    pub async fn close(&self) {
+        self.read.close().await;
+        self.write.close().await;
+    }
+}

@@ -1,0 +1,86 @@
+//! Rows ↔ records. Shapes and profiles are JSON text written with
+//! round-trip float formatting, so they read back bit-identical.
+
+use super::{StoreError, StoreResult};
+use crate::model::{JobRecord, JobSpec, JobState, PrimitiveRecord};
+use sqlx::sqlite::SqliteRow;
+use sqlx::Row;
+use swoop_core::maneuver::{ManeuverState, SHAPE_POINTS};
+use swoop_core::primitive::{Primitive, Profile};
+use swoop_core::Vector3;
+
+pub fn shape_to_text(shape: &[Vector3<f64>; SHAPE_POINTS]) -> String {
+    let flat: Vec<[f64; 3]> = shape.iter().map(|p| [p.x, p.y, p.z]).collect();
+    serde_json::to_string(&flat).expect("finite numbers serialise")
+}
+
+pub fn shape_from_text(text: &str) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]> {
+    let flat: Vec<[f64; 3]> =
+        serde_json::from_str(text).map_err(|e| StoreError::Corrupt(format!("maneuver shape `{text}`: {e}")))?;
+    if flat.len() != SHAPE_POINTS {
+        return Err(StoreError::Corrupt(format!(
+            "maneuver shape has {} points, not {SHAPE_POINTS}",
+            flat.len()
+        )));
+    }
+    let mut shape = [Vector3::zeros(); SHAPE_POINTS];
+    for (s, p) in shape.iter_mut().zip(flat) {
+        *s = Vector3::new(p[0], p[1], p[2]);
+    }
+    Ok(shape)
+}
+
+pub fn profile_to_text(p: &Profile) -> String {
+    serde_json::to_string(&p.0).expect("finite numbers serialise")
+}
+
+fn profile_from_text(text: &str) -> StoreResult<Profile> {
+    serde_json::from_str(text)
+        .map(Profile)
+        .map_err(|e| StoreError::Corrupt(format!("primitive profile `{text}`: {e}")))
+}
+
+pub fn state_of(row: &SqliteRow) -> StoreResult<ManeuverState> {
+    Ok(ManeuverState {
+        entry_speed_mps: row.try_get("entry_speed_mps")?,
+        shape_m: shape_from_text(row.try_get::<&str, _>("shape_m")?)?,
+    })
+}
+
+pub fn primitive_of(row: &SqliteRow) -> StoreResult<PrimitiveRecord> {
+    Ok(PrimitiveRecord {
+        id: row.try_get("id")?,
+        maneuver_id: row.try_get("maneuver_id")?,
+        ordinal: row.try_get::<i64, _>("ordinal")? as u32,
+        primitive: Primitive {
+            duration_s: row.try_get("duration_s")?,
+            roll_rad: profile_from_text(row.try_get("roll_rad")?)?,
+            pitch_rad: profile_from_text(row.try_get("pitch_rad")?)?,
+            yaw_rate_radps: profile_from_text(row.try_get("yaw_rate_radps")?)?,
+        },
+        q: row.try_get("q")?,
+        visits: row.try_get::<i64, _>("visits")? as u64,
+    })
+}
+
+pub fn job_of(row: &SqliteRow) -> StoreResult<JobRecord> {
+    let spec: &str = row.try_get("spec")?;
+    let state: &str = row.try_get("state")?;
+    Ok(JobRecord {
+        id: row.try_get("id")?,
+        state: JobState::parse(state).ok_or_else(|| StoreError::Corrupt(format!("job state `{state}`")))?,
+        spec: serde_json::from_str::<JobSpec>(spec)
+            .map_err(|e| StoreError::Corrupt(format!("job spec `{spec}`: {e}")))?,
+        maneuvers_total: row.try_get::<i64, _>("maneuvers_total")? as u32,
+        maneuvers_done: row.try_get::<i64, _>("maneuvers_done")? as u32,
+        episodes_total: row.try_get::<i64, _>("episodes_total")? as u64,
+        episodes_done: row.try_get::<i64, _>("episodes_done")? as u64,
+        primitives_written: row.try_get::<i64, _>("primitives_written")? as u64,
+        error: row.try_get("error")?,
+        created_at: row.try_get("created_at")?,
+        started_at: row.try_get("started_at")?,
+        finished_at: row.try_get("finished_at")?,
+        attempts: row.try_get::<i64, _>("attempts")? as u32,
+        cancel_requested: row.try_get::<i64, _>("cancel_requested")? != 0,
+    })
+}

@@ -1,0 +1,248 @@
+//! The worker loop: claim, hold the lease, learn item by item, finish.
+
+use super::set::{first_pass, later_pass, learning_config};
+use crate::app::App;
+use crate::model::{JobRecord, JobState};
+use crate::store::{ClaimedJob, ItemCommit};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use swoop_core::dynamics::Quadrotor;
+use swoop_core::learning::{learn_maneuver, maneuver_seed, pass_seed};
+use swoop_core::library::Library;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+#[derive(Debug, Clone)]
+pub struct WorkerConfig {
+    pub workers: usize,
+    /// How long a claimed job stays ours without a renewal; a job whose
+    /// worker died is taken over once this has passed.
+    pub lease: Duration,
+}
+
+/// The running workers; `shutdown` asks them to stop after their current
+/// maneuver and give their jobs back to the queue.
+pub struct Workers {
+    stop: watch::Sender<bool>,
+    handles: Vec<JoinHandle<()>>,
+}
+
+impl Workers {
+    pub async fn shutdown(self) {
+        let _ = self.stop.send(true);
+        for h in self.handles {
+            let _ = h.await;
+        }
+    }
+}
+
+pub fn spawn_workers(app: Arc<App>, config: WorkerConfig) -> Workers {
+    let (stop, _) = watch::channel(false);
+    let instance = format!("{}-{}", std::process::id(), crate::store::time::now_ms());
+    let handles = (0..config.workers)
+        .map(|i| {
+            let worker = Worker {
+                app: Arc::clone(&app),
+                owner: format!("worker-{instance}-{i}"),
+                lease: config.lease,
+                stop: stop.subscribe(),
+            };
+            tokio::spawn(worker.run())
+        })
+        .collect();
+    Workers { stop, handles }
+}
+
+struct Worker {
+    app: Arc<App>,
+    owner: String,
+    lease: Duration,
+    stop: watch::Receiver<bool>,
+}
+
+/// How one run of a job ended.
+enum Outcome {
+    Finished(JobState, String),
+    /// Shutting down: the job goes back to the queue.
+    Released,
+    /// Someone else holds the job now; leave it alone.
+    LeaseLost,
+}
+
+impl Worker {
+    fn stopping(&self) -> bool {
+        *self.stop.borrow()
+    }
+
+    async fn run(mut self) {
+        let mut changes = self.app.job_changes.subscribe();
+        while !self.stopping() {
+            match self
+                .app
+                .store
+                .claim_job(&self.owner, self.lease.as_millis() as i64)
+                .await
+            {
+                Ok(Some(claimed)) => self.work(claimed).await,
+                Ok(None) => {
+                    // Wake on a new job, on shutdown, or to look for leases run out.
+                    tokio::select! {
+                        _ = changes.changed() => {}
+                        _ = self.stop.changed() => {}
+                        _ = tokio::time::sleep(self.lease.min(Duration::from_secs(1))) => {}
+                    }
+                }
+                Err(e) => {
+                    tracing::error!(worker = %self.owner, error = %e, "cannot claim a job");
+                    tokio::time::sleep(Duration::from_secs(1)).await;
+                }
+            }
+        }
+    }
+
+    async fn work(&self, claimed: ClaimedJob) {
+        let job = claimed.job;
+        tracing::info!(job = job.id, worker = %self.owner, attempt = job.attempts, "job started");
+        self.app.notify_job_change();
+        let lost = Arc::new(AtomicBool::new(false));
+        let heartbeat = self.spawn_heartbeat(job.id, Arc::clone(&lost));
+        let outcome = match self.learn(&job, &lost).await {
+            Ok(o) => o,
+            Err(message) => Outcome::Finished(JobState::Failed, message),
+        };
+        heartbeat.abort();
+        let store = &self.app.store;
+        let result = match &outcome {
+            Outcome::Finished(state, error) => store.finish_job(job.id, &self.owner, *state, error).await,
+            Outcome::Released => store.release_job(job.id, &self.owner).await,
+            Outcome::LeaseLost => Ok(false),
+        };
+        match (&outcome, result) {
+            (Outcome::Finished(state, error), Ok(true)) => {
+                tracing::info!(job = job.id, state = state.as_str(), error = %error, "job ended")
+            }
+            (Outcome::Released, Ok(true)) => tracing::info!(job = job.id, "job checkpointed and released"),
+            (_, Err(e)) => tracing::error!(job = job.id, error = %e, "cannot record the job's end"),
+            _ => tracing::warn!(job = job.id, worker = %self.owner, "job lease lost; another worker has it"),
+        }
+        self.app.notify_job_change();
+    }
+
+    fn spawn_heartbeat(&self, job_id: i64, lost: Arc<AtomicBool>) -> JoinHandle<()> {
+        let app = Arc::clone(&self.app);
+        let owner = self.owner.clone();
+        let lease = self.lease;
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(lease / 3);
+            loop {
+                tick.tick().await;
+                match app.store.renew_lease(job_id, &owner, lease.as_millis() as i64).await {
+                    Ok(true) => {}
+                    Ok(false) => {
+                        lost.store(true, Ordering::SeqCst);
+                        return;
+                    }
+                    Err(e) => tracing::warn!(job = job_id, error = %e, "lease renewal failed; retrying"),
+                }
+            }
+        })
+    }
+
+    /// Learn every item of every pass not yet stored.
+    async fn learn(&self, job: &JobRecord, lost: &AtomicBool) -> Result<Outcome, String> {
+        let store = &self.app.store;
+        let spec = job.spec.clone();
+        let vehicle = self.app.vehicle.clone();
+        let (ground, first) = blocking(move || first_pass(&spec, &vehicle)).await??;
+        let ground = Arc::new(ground);
+        let config = Arc::new(learning_config(&job.spec));
+        let quad = Arc::new(Quadrotor::new(self.app.vehicle.clone()));
+        let iterations = job.spec.iterations as u64;
+        let mut done = store.job_items_done(job.id).await.map_err(|e| e.to_string())?;
+        let mut offset: u32 = 0;
+        let mut items = first;
+        for pass in 1..=job.spec.passes {
+            if pass > 1 {
+                let so_far = Library {
+                    maneuvers: store
+                        .job_results(job.id)
+                        .await
+                        .map_err(|e| e.to_string())?
+                        .into_iter()
+                        .map(|(_, m)| m)
+                        .collect(),
+                };
+                let g = Arc::clone(&ground);
+                items = blocking(move || later_pass(&g, &so_far, pass)).await?;
+                if items.is_empty() {
+                    break;
+                }
+            }
+            let total = offset + items.len() as u32;
+            if !store
+                .set_job_totals(job.id, &self.owner, total, total as u64 * iterations)
+                .await
+                .map_err(|e| e.to_string())?
+            {
+                return Ok(Outcome::LeaseLost);
+            }
+            self.app.notify_job_change();
+            let run_seed = pass_seed(job.spec.seed, pass as usize);
+            for (i, (label, maneuver)) in items.iter().enumerate() {
+                let item = offset + i as u32;
+                if done.contains(&item) {
+                    continue;
+                }
+                if let Some(stop) = self.interrupted(job.id, lost).await? {
+                    return Ok(stop);
+                }
+                let (q, m, l, c) = (Arc::clone(&quad), maneuver.clone(), label.clone(), Arc::clone(&config));
+                let seed = maneuver_seed(run_seed, i);
+                let learned = blocking(move || learn_maneuver(&q, &m, &l, &c, seed)).await?;
+                let _writes = self.app.library_writes.lock().await;
+                match store
+                    .commit_job_item(job.id, &self.owner, item, &learned)
+                    .await
+                    .map_err(|e| e.to_string())?
+                {
+                    ItemCommit::Written(stored) => self.app.index.insert(vec![stored]),
+                    ItemCommit::AlreadyWritten => {}
+                    ItemCommit::LeaseLost => return Ok(Outcome::LeaseLost),
+                }
+                drop(_writes);
+                done.insert(item);
+                self.app.notify_job_change();
+            }
+            offset = total;
+        }
+        Ok(Outcome::Finished(JobState::Succeeded, String::new()))
+    }
+
+    /// Between maneuvers: stop for a cancel, a shutdown or a lost lease.
+    async fn interrupted(&self, job_id: i64, lost: &AtomicBool) -> Result<Option<Outcome>, String> {
+        if lost.load(Ordering::SeqCst) {
+            return Ok(Some(Outcome::LeaseLost));
+        }
+        if self.stopping() {
+            return Ok(Some(Outcome::Released));
+        }
+        if self
+            .app
+            .store
+            .cancel_requested(job_id)
+            .await
+            .map_err(|e| e.to_string())?
+        {
+            return Ok(Some(Outcome::Finished(JobState::Canceled, String::new())));
+        }
+        Ok(None)
+    }
+}
+
+/// Run CPU work on the blocking pool; a panic inside becomes the job's error.
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, String> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|e| format!("learning task failed: {e}"))
+}
