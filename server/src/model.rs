@@ -86,6 +86,8 @@ pub enum TrainingTarget {
 /// A validated job specification, stored as JSON with the job.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JobSpec {
+    /// `"course": name` or `"catalog": name`, at the top level as in requests.
+    #[serde(flatten)]
     pub target: TrainingTarget,
     pub iterations: u32,
     pub epsilon: f64,

@@ -61,7 +61,12 @@ fn world_course(w: &WorldInput, start: Vector3<f64>, goal: Vector3<f64>) -> AppR
         ))
     };
     let bounds = boxed("obstacles.bounds", &b)?;
-    let resolution = finite("obstacles.grid_resolution_m", w.grid_resolution_m.unwrap_or(0.1))?;
+    // 0 means the default, as an unset proto3 double does.
+    let resolution = match w.grid_resolution_m {
+        None => 0.1,
+        Some(r) if r == 0.0 => 0.1,
+        Some(r) => finite("obstacles.grid_resolution_m", r)?,
+    };
     if resolution < 0.02 {
         return Err(AppError::invalid(
             "obstacles.grid_resolution_m",
@@ -157,7 +162,11 @@ impl App {
             }
             None => Mission::default_speed_scale(&course),
         };
-        let interval = finite("sample_interval_s", req.sample_interval_s.unwrap_or(0.1))?;
+        let interval = match req.sample_interval_s {
+            None => 0.1,
+            Some(i) if i == 0.0 => 0.1,
+            Some(i) => finite("sample_interval_s", i)?,
+        };
         if interval < 0.001 {
             return Err(AppError::invalid(
                 "sample_interval_s",

@@ -207,13 +207,14 @@ pub struct ImportQuery {
 }
 
 /// The body is the library file itself (as `export` gives it).
-pub async fn import(State(app): AppState, Query(q): Query<ImportQuery>, body: String) -> ApiResult<Json<Value>> {
-    let ids = app
-        .import(&ImportInput {
-            library_json: body,
-            replace: q.replace,
-        })
-        .await?;
+pub async fn import(
+    State(app): AppState,
+    Query(q): Query<ImportQuery>,
+    body: axum::body::Bytes,
+) -> ApiResult<Json<Value>> {
+    let library_json = String::from_utf8(body.to_vec())
+        .map_err(|e| AppError::invalid("library_json", format!("the library file is not UTF-8: {e}")))?;
+    let ids = app.import(&ImportInput { library_json, replace: q.replace }).await?;
     let primitives = app.stats().await?.primitives;
     Ok(Json(
         json!({ "maneuvers": ids.len(), "primitives": primitives, "maneuver_ids": ids }),
@@ -225,6 +226,13 @@ pub async fn healthz() -> &'static str {
 }
 
 pub async fn readyz(State(app): AppState) -> Response {
+    if *app.shutting_down.borrow() {
+        return (
+            StatusCode::SERVICE_UNAVAILABLE,
+            Json(json!({ "status": "unavailable", "reason": "shutting down" })),
+        )
+            .into_response();
+    }
     match app.stats().await {
         Ok(_) => (StatusCode::OK, Json(json!({ "status": "ready" }))).into_response(),
         Err(e) => (
@@ -248,6 +256,14 @@ pub async fn openapi() -> Response {
     ([(header::CONTENT_TYPE, "application/json")], super::openapi::DOCUMENT).into_response()
 }
 
-pub async fn not_found() -> ApiError {
-    ApiError(AppError::not_found("route", "this path"))
+pub async fn not_found(uri: axum::http::Uri) -> ApiError {
+    ApiError(AppError::not_found("route", uri.path()))
+}
+
+pub async fn method_not_allowed(method: axum::http::Method, uri: axum::http::Uri) -> Response {
+    let body = json!({ "error": {
+        "code": "METHOD_NOT_ALLOWED",
+        "message": format!("{} is not allowed on {}", method, uri.path()),
+    }});
+    (StatusCode::METHOD_NOT_ALLOWED, Json(body)).into_response()
 }

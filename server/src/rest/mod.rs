@@ -10,7 +10,7 @@ pub use error::ApiError;
 use crate::app::App;
 use crate::metrics::MetricsLayer;
 use axum::extract::DefaultBodyLimit;
-use axum::routing::{delete, get, post};
+use axum::routing::{get, post};
 use axum::Router;
 use handlers as h;
 use std::sync::Arc;
@@ -64,10 +64,8 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/readyz", get(h::readyz))
         .route("/metrics", get(h::metrics))
         .fallback(h::not_found)
+        .method_not_allowed_fallback(h::method_not_allowed)
         .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
         .layer(metrics)
         .with_state(app)
 }
-
-#[allow(unused_imports)]
-use delete as _;
