@@ -1,7 +1,11 @@
 -- The library store: maneuvers (learned states), their primitives (explored
--- actions with Q and visits) and training jobs. Floats are REAL (IEEE
--- doubles, stored exactly) so an import followed by an export gives the same
--- bytes.
+-- actions with Q and visits) and training jobs.
+--
+-- The numbers a library file carries are declared without a type: SQLite
+-- then keeps each double exactly as given (8-byte IEEE), where a REAL column
+-- would store whole numbers as integers and turn -0.0 into 0 — an import
+-- followed by an export must give the same bytes. Derived descriptors (turn
+-- angle, altitude change) are plain REAL.
 
 CREATE TABLE jobs (
     id               INTEGER PRIMARY KEY,
@@ -30,10 +34,10 @@ CREATE INDEX jobs_by_state ON jobs (state, id);
 CREATE TABLE maneuvers (
     id                 INTEGER PRIMARY KEY,
     label              TEXT    NOT NULL,
-    entry_speed_mps    REAL    NOT NULL,
+    entry_speed_mps            NOT NULL,
     -- The 5 control points of the shape curve, x0 y0 z0 … x4 y4 z4 (m).
     shape_m            TEXT    NOT NULL,
-    nominal_duration_s REAL    NOT NULL,
+    nominal_duration_s         NOT NULL,
     turn_angle_deg     REAL    NOT NULL,
     altitude_change_m  REAL    NOT NULL,
     -- Which job produced it and as which of the job's maneuvers: unique, so
@@ -48,12 +52,12 @@ CREATE TABLE primitives (
     id             INTEGER PRIMARY KEY,
     maneuver_id    INTEGER NOT NULL REFERENCES maneuvers (id) ON DELETE CASCADE,
     ordinal        INTEGER NOT NULL,
-    duration_s     REAL    NOT NULL,
+    duration_s             NOT NULL,
     -- Bézier control values, JSON arrays of 2 or 3 numbers.
     roll_rad       TEXT    NOT NULL,
     pitch_rad      TEXT    NOT NULL,
     yaw_rate_radps TEXT    NOT NULL,
-    q              REAL    NOT NULL,
+    q                      NOT NULL,
     visits         INTEGER NOT NULL,
     UNIQUE (maneuver_id, ordinal)
 );

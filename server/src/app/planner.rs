@@ -121,6 +121,8 @@ impl App {
         let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
         let start = req.start_m.map(|p| vec3("start_m", p)).transpose()?;
         let goal = req.goal_m.map(|p| vec3("goal_m", p)).transpose()?;
+        // Where a failed plan's blame goes: the course, or the inline world.
+        let world_field = if req.obstacles.is_some() { "obstacles" } else { "course" };
         let course = match (&req.course, &req.obstacles) {
             (Some(_), Some(_)) => return Err(AppError::invalid("course", "give either `course` or `obstacles`")),
             (None, None) => return Err(AppError::invalid("course", "needs `course` or `obstacles`")),
@@ -182,7 +184,7 @@ impl App {
         .map_err(|e| AppError::Internal(format!("planner task: {e}")))?
         .map_err(|e| match e {
             MissionError::SpeedScale(s) => AppError::invalid("speed_scale", format!("invalid speed scale {s}")),
-            MissionError::Plan(p) => AppError::invalid("course", format!("no collision-free plan: {p}")),
+            MissionError::Plan(p) => AppError::invalid(world_field, format!("no collision-free plan: {p}")),
         })?;
         let trajectory = &mission.plan.trajectory;
         let duration_s = trajectory.duration_s();

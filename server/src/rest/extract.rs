@@ -20,7 +20,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
         let text = if bytes.is_empty() { &b"{}"[..] } else { &bytes[..] };
         let de = &mut serde_json::Deserializer::from_slice(text);
         serde_path_to_error::deserialize(de).map(Body).map_err(|e| {
-            let path = e.path().to_string();
+            let path = known_path(e.path());
             let inner = e.into_inner();
             // serde names a missing field in its message, not in the path.
             let message = inner.to_string();
@@ -35,6 +35,31 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
             };
             ApiError(AppError::invalid(field, message))
         })
+    }
+}
+
+/// The path up to the first segment serde could not name (`?`, as when the
+/// body ends early: `{"state": {` fails at `state.?`), so the field is the
+/// innermost one known; "." when none is.
+fn known_path(path: &serde_path_to_error::Path) -> String {
+    use serde_path_to_error::Segment;
+    let mut out = String::new();
+    for segment in path.iter() {
+        match segment {
+            Segment::Unknown => break,
+            Segment::Seq { index } => out.push_str(&format!("[{index}]")),
+            Segment::Map { key } | Segment::Enum { variant: key } => {
+                if !out.is_empty() {
+                    out.push('.');
+                }
+                out.push_str(key);
+            }
+        }
+    }
+    if out.is_empty() {
+        ".".into()
+    } else {
+        out
     }
 }
 

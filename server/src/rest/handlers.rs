@@ -57,6 +57,26 @@ pub struct ManeuverQuery {
     job_id: Option<i64>,
 }
 
+/// A range error names `turn_angle_deg.min`, the gRPC field; here the
+/// caller wrote the query parameter `min_turn_angle_deg`.
+fn range_as_query(e: AppError) -> ApiError {
+    match e {
+        AppError::InvalidArgument { field, message } => {
+            let field = match field.rsplit_once('.') {
+                Some((name, end @ ("min" | "max"))) => format!("{end}_{name}"),
+                _ => match field.as_str() {
+                    "entry_speed_mps" | "turn_angle_deg" | "altitude_change_m" | "q" => {
+                        format!("min_{field}")
+                    }
+                    _ => field,
+                },
+            };
+            ApiError(AppError::InvalidArgument { field, message })
+        }
+        other => ApiError(other),
+    }
+}
+
 pub async fn list_maneuvers(State(app): AppState, Query(q): Query<ManeuverQuery>) -> ApiResult<Json<Value>> {
     let input = ListManeuversInput {
         page_size: q.page_size,
@@ -75,7 +95,7 @@ pub async fn list_maneuvers(State(app): AppState, Query(q): Query<ManeuverQuery>
         },
         job_id: q.job_id,
     };
-    let page = app.list_maneuvers(&input).await?;
+    let page = app.list_maneuvers(&input).await.map_err(range_as_query)?;
     Ok(Json(
         json!({ "maneuvers": page.items, "next_page_token": page.next_page_token }),
     ))
@@ -107,7 +127,7 @@ pub async fn list_primitives(State(app): AppState, Query(q): Query<PrimitiveQuer
             max: q.max_q,
         },
     };
-    let page = app.list_primitives(&input).await?;
+    let page = app.list_primitives(&input).await.map_err(range_as_query)?;
     Ok(Json(
         json!({ "primitives": page.items, "next_page_token": page.next_page_token }),
     ))
@@ -214,7 +234,12 @@ pub async fn import(
 ) -> ApiResult<Json<Value>> {
     let library_json = String::from_utf8(body.to_vec())
         .map_err(|e| AppError::invalid("library_json", format!("the library file is not UTF-8: {e}")))?;
-    let ids = app.import(&ImportInput { library_json, replace: q.replace }).await?;
+    let ids = app
+        .import(&ImportInput {
+            library_json,
+            replace: q.replace,
+        })
+        .await?;
     let primitives = app.stats().await?.primitives;
     Ok(Json(
         json!({ "maneuvers": ids.len(), "primitives": primitives, "maneuver_ids": ids }),
