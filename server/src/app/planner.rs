@@ -62,9 +62,8 @@ fn world_course(w: &WorldInput, start: Vector3<f64>, goal: Vector3<f64>) -> AppR
     };
     let bounds = boxed("obstacles.bounds", &b)?;
     // 0 means the default, as an unset proto3 double does.
-    let resolution = match w.grid_resolution_m {
+    let resolution = match w.grid_resolution_m.filter(|r| *r != 0.0) {
         None => 0.1,
-        Some(r) if r == 0.0 => 0.1,
         Some(r) => finite("obstacles.grid_resolution_m", r)?,
     };
     if resolution < 0.02 {
@@ -164,9 +163,8 @@ impl App {
             }
             None => Mission::default_speed_scale(&course),
         };
-        let interval = match req.sample_interval_s {
+        let interval = match req.sample_interval_s.filter(|i| *i != 0.0) {
             None => 0.1,
-            Some(i) if i == 0.0 => 0.1,
             Some(i) => finite("sample_interval_s", i)?,
         };
         if interval < 0.001 {

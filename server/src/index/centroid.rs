@@ -17,8 +17,8 @@
 use swoop_core::bezier::bernstein;
 use swoop_core::maneuver::{ManeuverState, DEFAULT_CLOSURE_SAMPLES, SHAPE_POINTS};
 
-/// The sample count the k-d trees are built for (the closure's default);
-/// other counts use the same bound computed on the fly per state.
+/// The sample count the k-d trees' centroids are computed for (the
+/// closure's default); `transfer` bounds other counts from the same trees.
 pub(crate) const TREE_SAMPLES: usize = DEFAULT_CLOSURE_SAMPLES;
 
 /// Largest |value| of an indexable state: far below overflow of the sums of
@@ -42,8 +42,7 @@ pub(crate) fn is_regular(state: &ManeuverState) -> bool {
 }
 
 /// Largest |coordinate| of the control points (a Bézier curve stays in their
-/// hull, so it bounds every sampled point too). NaN compares false, so callers
-/// check finiteness separately.
+/// hull, so it bounds every sampled point too); ∞ if any is not finite.
 pub(crate) fn magnitude_m(shape: &Shape) -> f64 {
     shape.iter().flatten().fold(
         0.0,
@@ -55,7 +54,6 @@ pub(crate) fn magnitude_m(shape: &Shape) -> f64 {
 /// parameters, exactly as eq (16) samples them (at least 2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct CentroidWeights {
-    pub samples: usize,
     weights: [f64; SHAPE_POINTS],
 }
 
@@ -70,7 +68,6 @@ impl CentroidWeights {
             }
         }
         Self {
-            samples,
             weights: weights.map(|w| w / samples as f64),
         }
     }
@@ -90,15 +87,20 @@ impl CentroidWeights {
     }
 }
 
+/// ρ: how far the control points reach from `centroid_m` (bound (2) of `transfer`).
+pub(crate) fn radius_m(shape: &Shape, centroid_m: &[f64; 3]) -> f64 {
+    shape.iter().map(|p| euclid_m(p, centroid_m)).fold(0.0, f64::max)
+}
+
 pub(crate) fn euclid_m(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     let (x, y, z) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
     (x * x + y * y + z * z).sqrt()
 }
 
-/// How much a centroid bound may exceed the true distance through rounding,
-/// with a wide margin: both sides carry errors of order (n + 50)·2⁻⁵³ times
-/// the coordinates' magnitude; this allows ~10⁴ times that (and 1 nm even
-/// at the origin).
+/// How much a bound (a centroid distance, or eq (16) recomputed another
+/// way) may exceed `distance()` through rounding, with a wide margin: both
+/// carry errors of order (n + 50)·2⁻⁵³ times the coordinates' magnitude;
+/// this allows about 10⁵ times that (and 1 nm even at the origin).
 pub(crate) fn slack_m(samples: usize, magnitude_m: f64) -> f64 {
     (1.0 + magnitude_m) * (1e-9 + 1e-12 * samples as f64)
 }
@@ -156,7 +158,10 @@ mod tests {
             let w = CentroidWeights::new(samples);
             let bound = euclid_m(&w.centroid_m(&shape_of(&a)), &w.centroid_m(&shape_of(&b)));
             let d = a.distance(&b, samples).dlambda_m;
-            let slack = slack_m(w.samples, magnitude_m(&shape_of(&a)).max(magnitude_m(&shape_of(&b))));
+            let slack = slack_m(
+                samples.max(2),
+                magnitude_m(&shape_of(&a)).max(magnitude_m(&shape_of(&b))),
+            );
             assert!(bound - slack <= d, "bound {bound} > distance {d}");
         }
     }

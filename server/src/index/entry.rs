@@ -33,6 +33,24 @@ impl Entry {
     }
 }
 
+impl Entry {
+    /// Lock-free copy-on-write of one action (the first with that id);
+    /// concurrent updates of one entry retry, so none is lost. The action
+    /// ids of an entry never change, so the position found stays valid.
+    pub fn update_action(&self, primitive_id: i64, q: f64, visits: u64) -> bool {
+        let Some(j) = self.actions.load().iter().position(|a| a.primitive_id == primitive_id) else {
+            return false;
+        };
+        self.actions.rcu(|current| {
+            let mut next = Vec::clone(current);
+            next[j].q = q;
+            next[j].visits = visits;
+            next
+        });
+        true
+    }
+}
+
 /// Entries for a batch of maneuvers, one per id: on a repeated id the later
 /// maneuver wins (as a later write to the store would).
 pub(crate) fn unique_entries(ms: Vec<IndexedManeuver>) -> Vec<Arc<Entry>> {

@@ -1,19 +1,22 @@
-//! A static k-d tree over 4-D points (entry speed u, shape centroid x, y, z).
+//! A static k-d tree over 4-D points (entry speed u, shape centroid x, y, z),
+//! each point also carrying a radius (how far its shape's control points
+//! reach from the centroid).
 //!
 //! Built once per segment (segments are immutable), so it can be a flat,
 //! balanced tree: median splits on the widest dimension, every node keeping
-//! the tight bounding box of its points, leaves holding a handful of points
-//! stored contiguously. Two queries:
-//! - [`KdTree::within`]: every point with |Δu| ≤ max_du and centroid distance
-//!   ≤ max_dc (a box in u times a ball in the centroid), for ε-close candidates;
+//! the tight bounding box of its points and their largest radius, leaves
+//! holding a handful of points stored contiguously. The tree knows nothing of
+//! eq (16): callers bring a [`LowerBound`] that turns boxes and points into
+//! lower bounds of their distance. Two queries:
+//! - [`KdTree::within`]: every point with |Δu| ≤ max_du and bound ≤ max_d,
+//!   for ε-close candidates;
 //! - [`KdTree::best_first`]: points in increasing order of their nodes'
-//!   centroid distance, while a caller-maintained bound allows, for the
-//!   nearest state by exact shape distance (centroid distance only bounds it).
+//!   bounds, while a caller-maintained best distance allows, for the nearest
+//!   state.
 //!
-//! Comparisons use `>` on purpose: a NaN bound (a NaN ε) prunes nothing,
+//! Comparisons use `>` on purpose: a NaN limit (a NaN ε) prunes nothing,
 //! as in core's brute force, where a NaN ε rejects nothing.
 
-use super::centroid::euclid_m;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -32,10 +35,30 @@ const U_SPLIT_WEIGHT: f64 = 0.05 / 0.3;
 /// Marks a leaf's children.
 const NO_CHILD: u32 = u32::MAX;
 
+/// A lower bound of the caller's distance from its query to stored points,
+/// from what the tree knows about them. Both must never exceed the true
+/// distance of any point they cover (callers build rounding slack in).
+pub(crate) trait LowerBound {
+    /// For any point of a node: centroids within the box `lo..=hi`, radii up to `max_radius_m`.
+    fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], max_radius_m: f64) -> f64;
+    fn of_point(&self, centroid_m: &[f64; 3], radius_m: f64) -> f64;
+}
+
+/// Euclidean distance from a point to the box `lo..=hi`.
+pub(crate) fn box_distance_m(c: &[f64; 3], lo: &[f64; 3], hi: &[f64; 3]) -> f64 {
+    let mut sum = 0.0;
+    for k in 0..3 {
+        let g = gap(c[k], lo[k], hi[k]);
+        sum += g * g;
+    }
+    sum.sqrt()
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Node {
     lo: Point,
     hi: Point,
+    max_radius_m: f64,
     /// The node's points are `points[start..end]`.
     start: u32,
     end: u32,
@@ -52,14 +75,8 @@ impl Node {
         gap(u, self.lo[0], self.hi[0])
     }
 
-    /// Lower bound of the centroid distance to any point of the node.
-    fn dc_bound_m(&self, c: &[f64; 3]) -> f64 {
-        let mut sum = 0.0;
-        for (k, ck) in c.iter().enumerate() {
-            let g = gap(*ck, self.lo[k + 1], self.hi[k + 1]);
-            sum += g * g;
-        }
-        sum.sqrt()
+    fn bound(&self, b: &impl LowerBound) -> f64 {
+        b.of_node(&centroid_of(&self.lo), &centroid_of(&self.hi), self.max_radius_m)
     }
 }
 
@@ -81,49 +98,64 @@ fn centroid_of(p: &Point) -> [f64; 3] {
 pub(crate) struct KdTree {
     /// In tree order: each node's points are contiguous.
     points: Vec<Point>,
+    radii_m: Vec<f64>,
     /// `nodes[0]` is the root (when there are points).
     nodes: Vec<Node>,
 }
 
 impl KdTree {
-    /// The tree over `points` (all finite), and `order`: `order[i]` is the
-    /// input index of the point at tree position `i`, the position every
-    /// query reports.
-    pub fn build(points: Vec<Point>) -> (KdTree, Vec<u32>) {
+    /// The tree over `points` (all finite) with their radii, and `order`:
+    /// `order[i]` is the input index of the point at tree position `i`, the
+    /// position every query reports.
+    pub fn build(points: Vec<(Point, f64)>) -> (KdTree, Vec<u32>) {
         assert!(
             points.len() < NO_CHILD as usize,
             "a segment holds fewer than 2³² points"
         );
-        let mut items: Vec<(Point, u32)> = points.into_iter().zip(0..).collect();
+        let mut items: Vec<Item> = points
+            .into_iter()
+            .zip(0..)
+            .map(|((point, radius_m), input)| Item { point, radius_m, input })
+            .collect();
         let mut nodes = Vec::with_capacity(2 * items.len() / LEAF_SIZE + 1);
         if !items.is_empty() {
             build_node(&mut items, 0, &mut nodes);
         }
-        let order = items.iter().map(|(_, i)| *i).collect();
-        let points = items.into_iter().map(|(p, _)| p).collect();
-        (KdTree { points, nodes }, order)
+        let tree = KdTree {
+            points: items.iter().map(|i| i.point).collect(),
+            radii_m: items.iter().map(|i| i.radius_m).collect(),
+            nodes,
+        };
+        (tree, items.iter().map(|i| i.input).collect())
     }
 
     pub fn len(&self) -> usize {
         self.points.len()
     }
 
+    #[cfg(test)]
     pub fn point(&self, position: usize) -> &Point {
         &self.points[position]
     }
 
-    /// Calls `visit(position)` for every point with |u − q.u| ≤ `max_du_mps`
-    /// and centroid distance ≤ `max_dc_m`, where |Δu| is computed exactly as
+    /// Calls `visit(position)` for every point with |u − q_u| ≤ `max_du_mps`
+    /// and `bound` ≤ `max_d_m`, where |Δu| is computed exactly as
     /// `ManeuverState::distance` computes it (so the u test needs no slack).
-    pub fn within(&self, q: &Point, max_du_mps: f64, max_dc_m: f64, mut visit: impl FnMut(usize)) {
+    pub fn within(
+        &self,
+        u_mps: f64,
+        max_du_mps: f64,
+        bound: &impl LowerBound,
+        max_d_m: f64,
+        mut visit: impl FnMut(usize),
+    ) {
         if self.nodes.is_empty() {
             return;
         }
-        let qc = centroid_of(q);
         let mut stack = vec![0u32];
         while let Some(n) = stack.pop() {
             let node = &self.nodes[n as usize];
-            if node.du_bound_mps(q[0]) > max_du_mps || node.dc_bound_m(&qc) > max_dc_m {
+            if node.du_bound_mps(u_mps) > max_du_mps || node.bound(bound) > max_d_m {
                 continue;
             }
             if !node.is_leaf() {
@@ -132,7 +164,9 @@ impl KdTree {
             }
             for position in node.start as usize..node.end as usize {
                 let p = &self.points[position];
-                if (q[0] - p[0]).abs() > max_du_mps || euclid_m(&qc, &centroid_of(p)) > max_dc_m {
+                if (u_mps - p[0]).abs() > max_du_mps
+                    || bound.of_point(&centroid_of(p), self.radii_m[position]) > max_d_m
+                {
                     continue;
                 }
                 visit(position);
@@ -140,52 +174,42 @@ impl KdTree {
         }
     }
 
-    /// Best-first search by centroid distance to `qc`: calls `visit(position)`
-    /// for each point whose centroid distance minus `slack_m` does not exceed
-    /// `scale` × the current bound, nodes nearest first, and stops once no
-    /// remaining node can. `visit` returns the new bound (the best distance
-    /// the caller has found so far, which the centroid distance never exceeds
-    /// `scale` times). Points exactly at the bound are visited, so callers
-    /// can break ties.
-    pub fn best_first(
-        &self,
-        qc: &[f64; 3],
-        slack_m: f64,
-        scale: f64,
-        bound_m: f64,
-        mut visit: impl FnMut(usize) -> f64,
-    ) {
+    /// Best-first search: calls `visit(position)` for each point whose bound
+    /// does not exceed the current best distance, nodes in increasing order
+    /// of their bounds, and stops once no remaining node can hold a point at
+    /// or below it. `visit` returns the new best distance (that of the nearest
+    /// point the caller has found so far). Points exactly at the best
+    /// distance are visited, so callers can break ties.
+    pub fn best_first(&self, bound: &impl LowerBound, best_m: f64, mut visit: impl FnMut(usize) -> f64) {
         if self.nodes.is_empty() {
             return;
         }
-        let mut bound_m = bound_m;
+        let mut best_m = best_m;
         let mut heap = BinaryHeap::new();
         heap.push(Pending {
-            bound_m: self.nodes[0].dc_bound_m(qc),
+            bound_m: self.nodes[0].bound(bound),
             node: 0,
         });
-        while let Some(Pending { bound_m: lower_m, node }) = heap.pop() {
-            if lower_m - slack_m > scale * bound_m {
+        while let Some(Pending { bound_m, node }) = heap.pop() {
+            if bound_m > best_m {
                 break;
             }
             let node = &self.nodes[node as usize];
             if !node.is_leaf() {
                 for child in node.children {
-                    let lower_m = self.nodes[child as usize].dc_bound_m(qc);
-                    if (lower_m - slack_m).partial_cmp(&(scale * bound_m)) != Some(Ordering::Greater) {
-                        heap.push(Pending {
-                            bound_m: lower_m,
-                            node: child,
-                        });
+                    let bound_m = self.nodes[child as usize].bound(bound);
+                    if bound_m.partial_cmp(&best_m) != Some(Ordering::Greater) {
+                        heap.push(Pending { bound_m, node: child });
                     }
                 }
                 continue;
             }
             for position in node.start as usize..node.end as usize {
-                if euclid_m(qc, &centroid_of(&self.points[position])) - slack_m > scale * bound_m {
+                let p = &self.points[position];
+                if bound.of_point(&centroid_of(p), self.radii_m[position]) > best_m {
                     continue;
                 }
-                bound_m = visit(position);
+                best_m = visit(position);
             }
         }
     }
@@ -222,16 +246,25 @@ impl Ord for Pending {
     }
 }
 
-fn bounds(items: &[(Point, u32)]) -> (Point, Point) {
+/// A point during the build, with where it came from.
+struct Item {
+    point: Point,
+    radius_m: f64,
+    input: u32,
+}
+
+fn extent(items: &[Item]) -> (Point, Point, f64) {
     let mut lo = [f64::INFINITY; 4];
     let mut hi = [f64::NEG_INFINITY; 4];
-    for (p, _) in items {
+    let mut max_radius_m: f64 = 0.0;
+    for item in items {
         for k in 0..4 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
+            lo[k] = lo[k].min(item.point[k]);
+            hi[k] = hi[k].max(item.point[k]);
         }
+        max_radius_m = max_radius_m.max(item.radius_m);
     }
-    (lo, hi)
+    (lo, hi, max_radius_m)
 }
 
 /// The dimension to split: the widest, u weighted by [`U_SPLIT_WEIGHT`].
@@ -241,12 +274,13 @@ fn widest(lo: &Point, hi: &Point) -> usize {
 }
 
 /// Builds the subtree over `items` (tree positions from `start`), returns its node index.
-fn build_node(items: &mut [(Point, u32)], start: usize, nodes: &mut Vec<Node>) -> u32 {
-    let (lo, hi) = bounds(items);
+fn build_node(items: &mut [Item], start: usize, nodes: &mut Vec<Node>) -> u32 {
+    let (lo, hi, max_radius_m) = extent(items);
     let index = nodes.len() as u32;
     nodes.push(Node {
         lo,
         hi,
+        max_radius_m,
         start: start as u32,
         end: (start + items.len()) as u32,
         children: [NO_CHILD; 2],
@@ -254,7 +288,7 @@ fn build_node(items: &mut [(Point, u32)], start: usize, nodes: &mut Vec<Node>) -
     if items.len() > LEAF_SIZE {
         let dim = widest(&lo, &hi);
         let mid = items.len() / 2;
-        items.select_nth_unstable_by(mid, |a, b| a.0[dim].total_cmp(&b.0[dim]));
+        items.select_nth_unstable_by(mid, |a, b| a.point[dim].total_cmp(&b.point[dim]));
         let (left, right) = items.split_at_mut(mid);
         let l = build_node(left, start, nodes);
         let r = build_node(right, start + mid, nodes);
@@ -265,11 +299,12 @@ fn build_node(items: &mut [(Point, u32)], start: usize, nodes: &mut Vec<Node>) -
 
 #[cfg(test)]
 mod tests {
+    use super::super::centroid::euclid_m;
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    fn random_points(rng: &mut ChaCha8Rng, n: usize) -> Vec<Point> {
+    fn random_points(rng: &mut ChaCha8Rng, n: usize) -> Vec<(Point, f64)> {
         (0..n)
             .map(|_| {
                 // Clumps and exact duplicates, as libraries of similar turns have.
@@ -279,15 +314,55 @@ mod tests {
                     rng.random_range(-2.0..2.0),
                     rng.random_range(-0.5..0.5),
                 ];
-                raw.map(|v: f64| {
+                let point = raw.map(|v: f64| {
                     if rng.random_bool(0.3) {
                         (v * 4.0).round() / 4.0
                     } else {
                         v
                     }
-                })
+                });
+                (point, rng.random_range(0.0..2.0))
             })
             .collect()
+    }
+
+    /// Plain centroid distance.
+    struct CentroidDistance([f64; 3]);
+
+    impl LowerBound for CentroidDistance {
+        fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], _max_radius_m: f64) -> f64 {
+            box_distance_m(&self.0, lo, hi)
+        }
+
+        fn of_point(&self, centroid_m: &[f64; 3], _radius_m: f64) -> f64 {
+            euclid_m(&self.0, centroid_m)
+        }
+    }
+
+    /// No bound at all: a u-only range query.
+    struct Anywhere;
+
+    impl LowerBound for Anywhere {
+        fn of_node(&self, _lo: &[f64; 3], _hi: &[f64; 3], _max_radius_m: f64) -> f64 {
+            0.0
+        }
+
+        fn of_point(&self, _centroid_m: &[f64; 3], _radius_m: f64) -> f64 {
+            0.0
+        }
+    }
+
+    /// Centroid distance minus the point's radius: exercises the radii.
+    struct Shrunk([f64; 3]);
+
+    impl LowerBound for Shrunk {
+        fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], max_radius_m: f64) -> f64 {
+            box_distance_m(&self.0, lo, hi) - 0.5 * max_radius_m
+        }
+
+        fn of_point(&self, c: &[f64; 3], radius_m: f64) -> f64 {
+            euclid_m(&self.0, c) - 0.5 * radius_m
+        }
     }
 
     #[test]
@@ -299,7 +374,8 @@ mod tests {
         seen.sort_unstable();
         assert_eq!(seen, (0..1000).collect::<Vec<u32>>());
         for (position, &i) in order.iter().enumerate() {
-            assert_eq!(tree.point(position), &pts[i as usize]);
+            assert_eq!(tree.point(position), &pts[i as usize].0);
+            assert_eq!(tree.radii_m[position], pts[i as usize].1);
         }
     }
 
@@ -308,17 +384,28 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         for n in [0, 1, 5, 13, 700] {
             let (tree, _) = KdTree::build(random_points(&mut rng, n));
-            for _ in 0..50 {
-                let q = random_points(&mut rng, 1)[0];
+            for k in 0..60 {
+                let q = random_points(&mut rng, 1)[0].0;
                 let (du, dc) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
+                let qc = centroid_of(&q);
                 let mut found = Vec::new();
-                tree.within(&q, du, dc, |p| found.push(p));
+                let of_point: Box<dyn Fn(usize) -> f64> = match k % 3 {
+                    0 => {
+                        tree.within(q[0], du, &CentroidDistance(qc), dc, |p| found.push(p));
+                        Box::new(|p| euclid_m(&qc, &centroid_of(tree.point(p))))
+                    }
+                    1 => {
+                        tree.within(q[0], du, &Shrunk(qc), dc, |p| found.push(p));
+                        Box::new(|p| euclid_m(&qc, &centroid_of(tree.point(p))) - 0.5 * tree.radii_m[p])
+                    }
+                    _ => {
+                        tree.within(q[0], du, &Anywhere, dc, |p| found.push(p));
+                        Box::new(|_| 0.0)
+                    }
+                };
                 found.sort_unstable();
                 let expected: Vec<usize> = (0..tree.len())
-                    .filter(|&p| {
-                        let x = tree.point(p);
-                        (q[0] - x[0]).abs() <= du && euclid_m(&centroid_of(&q), &centroid_of(x)) <= dc
-                    })
+                    .filter(|&p| (q[0] - tree.point(p)[0]).abs() <= du && of_point(p) <= dc)
                     .collect();
                 assert_eq!(found, expected);
             }
@@ -326,24 +413,32 @@ mod tests {
     }
 
     #[test]
-    fn best_first_finds_the_nearest_centroid_and_its_ties() {
+    fn best_first_finds_the_nearest_and_its_ties() {
         let mut rng = ChaCha8Rng::seed_from_u64(13);
         for n in [1, 2, 40, 900] {
             let (tree, _) = KdTree::build(random_points(&mut rng, n));
             for _ in 0..50 {
-                let qc = centroid_of(&random_points(&mut rng, 1)[0]);
+                let qc = centroid_of(&random_points(&mut rng, 1)[0].0);
+                // The "true" distance is the centroid distance; a shrunk bound must still find it.
                 let dist = |p: usize| euclid_m(&qc, &centroid_of(tree.point(p)));
-                let mut best = (f64::INFINITY, usize::MAX);
-                tree.best_first(&qc, 0.0, 1.0, f64::INFINITY, |p| {
-                    if (dist(p), p) < best {
-                        best = (dist(p), p);
-                    }
-                    best.0
-                });
                 let expected = (0..tree.len())
                     .map(|p| (dist(p), p))
                     .fold((f64::INFINITY, usize::MAX), |a, b| if b < a { b } else { a });
-                assert_eq!(best, expected);
+                for shrunk in [false, true] {
+                    let mut best = (f64::INFINITY, usize::MAX);
+                    let mut offer = |p: usize| {
+                        if (dist(p), p) < best {
+                            best = (dist(p), p);
+                        }
+                        best.0
+                    };
+                    if shrunk {
+                        tree.best_first(&Shrunk(qc), f64::INFINITY, &mut offer);
+                    } else {
+                        tree.best_first(&CentroidDistance(qc), f64::INFINITY, &mut offer);
+                    }
+                    assert_eq!(best, expected);
+                }
             }
         }
     }

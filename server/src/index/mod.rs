@@ -3,17 +3,20 @@
 //! maneuvers, with exactly the answer of core's brute-force
 //! `<Library as PrimitiveSource>::decide` over the same maneuvers in id order.
 //!
-//! - Readers never lock: they load the current immutable [`Snapshot`]
-//!   through an `ArcSwap`. Writers (serialised by a mutex only they take)
-//!   build a new snapshot and swap it in.
+//! - Readers never lock: they load the current immutable snapshot
+//!   (`snapshot::Snapshot`) through an `ArcSwap`. Inserts and replacements
+//!   (serialised by a mutex only they take) build a new snapshot and swap it in.
 //! - A snapshot is O(log n) immutable segments, LSM-style, each with its own
 //!   k-d tree over (entry speed, shape centroid): an insert indexes only the
 //!   new maneuvers plus the small segments it merges with.
 //! - Q values and visits sit in per-maneuver `ArcSwap` cells shared by every
 //!   snapshot, so `update_action` is a copy of one action list, not a rebuild.
-//! - Pruning is exact: the centroid distance is a lower bound of eq (16)'s
-//!   mean distance (see `centroid`), used with a rounding slack; every answer
-//!   is decided on `ManeuverState::distance` itself, with core's tie rules.
+//! - Pruning is exact: the distance of the curves' sample centroids is a
+//!   lower bound of eq (16) (`centroid`), for any sample count from the same
+//!   trees (`transfer`); survivors pass an allocation-free recomputation of
+//!   eq (16) (`sampled`), each bound minus a rounding slack. Every answer is
+//!   decided on `ManeuverState::distance` itself, with core's tie rules;
+//!   states the bounds cannot handle (non-finite, huge) get core's loop.
 
 mod centroid;
 mod decide;
@@ -32,7 +35,7 @@ mod tests;
 pub use types::{IndexedAction, IndexedManeuver, Lookup};
 
 use arc_swap::ArcSwap;
-use entry::{unique_entries, Entry};
+use entry::unique_entries;
 use snapshot::Snapshot;
 use std::sync::{Arc, Mutex, MutexGuard};
 use swoop_core::library::Closure;
@@ -44,7 +47,7 @@ use swoop_core::maneuver::ManeuverState;
 /// already present replaces it, and within one batch the later one wins.
 pub struct StateIndex {
     current: ArcSwap<Snapshot>,
-    /// Held by writers only, so no write is lost between load and swap.
+    /// Held by inserts and replacements only, so none is lost between load and swap.
     writer: Mutex<()>,
 }
 
@@ -83,13 +86,16 @@ impl StateIndex {
     }
 
     /// Sets one action's Q and visits; false if the maneuver or the action is unknown.
+    ///
+    /// Takes no lock: entries are shared by every snapshot, so an update
+    /// lands in the current one even while an insert is rebuilding segments.
+    /// (An update racing `replace_all`, or an insert that replaces its
+    /// maneuver, is ordered before it and so overwritten, as it would be in the store.)
     pub fn update_action(&self, maneuver_id: i64, primitive_id: i64, q: f64, visits: u64) -> bool {
-        let _writer = self.write_lock();
         let snapshot = self.current.load();
-        let Some(entry) = snapshot.find(maneuver_id) else {
-            return false;
-        };
-        update_in(entry, primitive_id, q, visits)
+        snapshot
+            .find(maneuver_id)
+            .is_some_and(|entry| entry.update_action(primitive_id, q, visits))
     }
 
     /// Replaces the whole library (e.g. after an import); built before the swap.
@@ -122,17 +128,4 @@ impl Default for StateIndex {
     fn default() -> Self {
         Self::new()
     }
-}
-
-/// Copy-on-write of one entry's action list (the first action with that id).
-fn update_in(entry: &Entry, primitive_id: i64, q: f64, visits: u64) -> bool {
-    let actions = entry.actions.load();
-    let Some(j) = actions.iter().position(|a| a.primitive_id == primitive_id) else {
-        return false;
-    };
-    let mut next = Vec::clone(&actions);
-    next[j].q = q;
-    next[j].visits = visits;
-    entry.actions.store(Arc::new(next));
-    true
 }

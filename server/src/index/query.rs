@@ -1,79 +1,88 @@
-//! A lookup's state prepared once for every segment: its centroids for the
-//! trees' sample count and for the closure's, how the trees' distances bound
-//! the closure's, and what segments report back.
+//! A lookup's state prepared once for every segment: its shape and
+//! centroids, the constants by which tree distances bound eq (16) at the
+//! closure's sample count, and what segments report back.
 
 use super::centroid::{magnitude_m, shape_of, CentroidWeights, Shape, TREE_SAMPLES};
 use super::entry::Entry;
-use super::kdtree::Point;
 use super::sampled::SampleTable;
-use super::transfer::TreeBound;
+use super::transfer::{ShapeBound, TreeBound};
 use std::sync::{Arc, LazyLock};
 use swoop_core::library::Closure;
 use swoop_core::maneuver::{ManeuverState, StateDistance};
 
 /// Built once per process for the default sample count, so a default lookup allocates no tables.
-static TREE_TABLE: LazyLock<SampleTable> = LazyLock::new(|| SampleTable::new(TREE_SAMPLES));
+static TREE_TABLE: LazyLock<SampleTable> =
+    LazyLock::new(|| SampleTable::new(TREE_SAMPLES).expect("20 samples get a table"));
 static TREE_WEIGHTS: LazyLock<CentroidWeights> = LazyLock::new(|| CentroidWeights::new(TREE_SAMPLES));
+static TREE_BOUND: LazyLock<TreeBound> = LazyLock::new(|| TreeBound::new(TREE_SAMPLES));
 
 pub(crate) struct Query<'s> {
     pub state: &'s ManeuverState,
     pub closure: &'s Closure,
     pub shape: Shape,
-    /// The closure's sample table, when it is not the trees' (see [`Query::table`]).
-    other_table: Option<SampleTable>,
-    /// How tree distances bound eq (16) at the closure's sample count;
-    /// `None` below 5 samples, where the segments scan instead.
-    pub tree_bound: Option<TreeBound>,
-    /// Centroid weights for the closure's sample count (at least 2).
-    pub weights: CentroidWeights,
-    /// (u, centroid at [`TREE_SAMPLES`]): the trees' coordinates of the query.
-    pub tree_point: Point,
-    /// Centroid at the closure's sample count.
-    pub centroid_m: [f64; 3],
-    pub magnitude_m: f64,
+    /// The closure's sample table, if not the trees' shared one.
+    table: Table,
+    tree_bound: TreeBound,
+    /// Centroids at [`TREE_SAMPLES`] and at the closure's sample count.
+    tree_centroid_m: [f64; 3],
+    own_centroid_m: [f64; 3],
+    magnitude_m: f64,
 }
 
 impl<'s> Query<'s> {
     pub fn new(state: &'s ManeuverState, closure: &'s Closure) -> Self {
         let shape = shape_of(state);
-        let (weights, other_table) = if closure.samples.max(2) == TREE_SAMPLES {
-            (*TREE_WEIGHTS, None)
+        let tree_centroid_m = TREE_WEIGHTS.centroid_m(&shape);
+        let (table, tree_bound, own_centroid_m) = if closure.samples.max(2) == TREE_SAMPLES {
+            (Table::Tree, *TREE_BOUND, tree_centroid_m)
         } else {
-            (
-                CentroidWeights::new(closure.samples),
-                Some(SampleTable::new(closure.samples)),
-            )
+            let own = CentroidWeights::new(closure.samples).centroid_m(&shape);
+            let table = SampleTable::new(closure.samples).map_or(Table::None, Table::Own);
+            (table, TreeBound::new(closure.samples), own)
         };
-        let tree_centroid = TREE_WEIGHTS.centroid_m(&shape);
         Self {
             state,
             closure,
             shape,
-            other_table,
-            tree_bound: TreeBound::new(closure.samples),
-            weights,
-            tree_point: [
-                state.entry_speed_mps,
-                tree_centroid[0],
-                tree_centroid[1],
-                tree_centroid[2],
-            ],
-            centroid_m: weights.centroid_m(&shape),
+            table,
+            tree_bound,
+            tree_centroid_m,
+            own_centroid_m,
             magnitude_m: magnitude_m(&shape),
         }
     }
 
-    pub fn table(&self) -> &SampleTable {
-        self.other_table.as_ref().unwrap_or(&TREE_TABLE)
+    pub fn u_mps(&self) -> f64 {
+        self.state.entry_speed_mps
     }
 
-    /// Eq (16) to `shape` up to rounding: a lower bound once the slack is taken off.
+    /// The bound of eq (16) for a segment whose coordinates reach `segment_magnitude_m`.
+    pub fn shape_bound(&self, segment_magnitude_m: f64) -> ShapeBound {
+        ShapeBound::new(
+            &self.tree_bound,
+            self.tree_centroid_m,
+            self.own_centroid_m,
+            self.magnitude_m.max(segment_magnitude_m),
+        )
+    }
+
+    /// Effective sample count (at least 2).
+    pub fn samples(&self) -> usize {
+        self.tree_bound.samples
+    }
+
+    pub fn magnitude_m(&self) -> f64 {
+        self.magnitude_m
+    }
+
+    /// Eq (16) to `shape` up to rounding: a lower bound once the slack is
+    /// taken off (0, the trivial bound, for sample counts without a table).
     pub fn approx_dlambda_m(&self, shape: &Shape) -> f64 {
-        self.table().mean_distance_m(&self.shape, shape)
-    }
-
-    pub fn tree_centroid_m(&self) -> [f64; 3] {
-        [self.tree_point[1], self.tree_point[2], self.tree_point[3]]
+        match &self.table {
+            Table::Tree => TREE_TABLE.mean_distance_m(&self.shape, shape),
+            Table::Own(table) => table.mean_distance_m(&self.shape, shape),
+            Table::None => 0.0,
+        }
     }
 
     /// Eqs (15)–(16) exactly as core's brute force calls them.
@@ -85,6 +94,12 @@ impl<'s> Query<'s> {
     pub fn is_close(&self, d: &StateDistance) -> bool {
         !(d.du_mps > self.closure.epsilon_u_mps || d.dlambda_m > self.closure.epsilon_lambda_m)
     }
+}
+
+enum Table {
+    Tree,
+    Own(SampleTable),
+    None,
 }
 
 /// A stored maneuver with its distance to the query.

@@ -13,21 +13,29 @@ use super::centroid::Shape;
 use swoop_core::bezier::bernstein;
 use swoop_core::maneuver::SHAPE_POINTS;
 
+/// Largest sample count given a table (40 bytes a sample); beyond it the
+/// pre-filter is skipped, which costs speed, never correctness.
+const MAX_TABLE_SAMPLES: usize = 4096;
+
 pub(crate) struct SampleTable {
     /// bₖ(tᵢ) for each sample i, tᵢ = i/(n−1), n = max(2, samples).
     basis: Vec<[f64; SHAPE_POINTS]>,
 }
 
 impl SampleTable {
-    pub fn new(samples: usize) -> Self {
+    /// The table for `samples` (as the closure gives it), or `None` above [`MAX_TABLE_SAMPLES`].
+    pub fn new(samples: usize) -> Option<Self> {
         let n = samples.max(2);
+        if n > MAX_TABLE_SAMPLES {
+            return None;
+        }
         let basis = (0..n)
             .map(|i| {
                 let t = i as f64 / (n - 1) as f64;
                 std::array::from_fn(|k| bernstein(SHAPE_POINTS - 1, k, t))
             })
             .collect();
-        Self { basis }
+        Some(Self { basis })
     }
 
     /// Mean distance of the two curves over the table's samples (eq 16, up to rounding).
@@ -78,7 +86,7 @@ mod tests {
                 b.shape_m.iter_mut().for_each(|p| *p += point(&mut rng, nudge));
             }
             let samples = [0, 2, 5, 20, 20, 37][k % 6];
-            let table = SampleTable::new(samples);
+            let table = SampleTable::new(samples).unwrap();
             let (sa, sb) = (shape_of(&a), shape_of(&b));
             let fast = table.mean_distance_m(&sa, &sb);
             let exact = a.distance(&b, samples).dlambda_m;
@@ -86,5 +94,7 @@ mod tests {
             assert!(fast - slack <= exact, "{fast} vs {exact}");
             assert!((fast - exact).abs() <= 1e-12 * (1.0 + scale), "{fast} vs {exact}");
         }
+        assert!(SampleTable::new(MAX_TABLE_SAMPLES).is_some());
+        assert!(SampleTable::new(MAX_TABLE_SAMPLES + 1).is_none());
     }
 }

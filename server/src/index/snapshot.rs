@@ -4,8 +4,9 @@
 //! Segments are kept LSM-style, largest (oldest) first, each more than
 //! [`MERGE_RATIO`] times the size of the next: an insert adds a segment and
 //! merges it with its predecessors while they are not that much larger. So a
-//! snapshot of n maneuvers has at most log₂ n + 1 segments, and each
-//! maneuver is re-indexed O(log n) times over its life, never on a Q update.
+//! snapshot of n maneuvers has at most log₂ n + 1 segments, and a
+//! maneuver is re-indexed only when its segment grows at least 1.5-fold,
+//! so O(log n) times over its life — never on a Q update.
 
 use super::centroid::is_regular;
 use super::decide::{not_confident, Fold};
@@ -100,13 +101,19 @@ impl Snapshot {
         if self.maneuver_count == 0 {
             return Lookup::nothing();
         }
-        if self.irregular_count > 0 || !is_regular(state) {
+        if !is_regular(state) {
             return self.brute_force(state, closure);
         }
         let query = Query::new(state, closure);
         let mut close = Vec::new();
         for segment in &self.segments {
             segment.collect_close(&query, &mut close);
+        }
+        for entry in self.irregular() {
+            let distance = query.distance(entry);
+            if query.is_close(&distance) {
+                close.push(Found { entry, distance });
+            }
         }
         // Ids are unique, so this is core's scan order.
         close.sort_unstable_by_key(|f| f.entry.id);
@@ -120,26 +127,49 @@ impl Snapshot {
         }
     }
 
-    /// The nearest regular entry by shape distance, first by id on ties.
+    /// Entries outside the trees, which every lookup checks one by one.
+    fn irregular(&self) -> impl Iterator<Item = &Arc<Entry>> {
+        self.segments.iter().flat_map(|s| s.irregular())
+    }
+
+    /// The nearest entry by shape distance, first by id on ties, as core's
+    /// scan finds it.
     fn nearest<'a>(&'a self, query: &Query) -> Option<Found<'a>> {
         let mut best = None;
-        if let Some(tb) = &query.tree_bound {
-            for segment in &self.segments {
-                segment.improve_nearest(query, tb, &mut best);
+        for segment in &self.segments {
+            segment.improve_nearest(query, &mut best);
+        }
+        if self.irregular_count == 0 {
+            return best;
+        }
+        // Against a regular query only irregular states can be at a NaN
+        // distance. Nothing compares below NaN, so core's scan keeps its
+        // first state if that one is at NaN, and otherwise never takes one.
+        let first = self
+            .segments
+            .iter()
+            .filter_map(|s| s.first_by_id())
+            .min_by_key(|e| e.id);
+        if let Some(first) = first.filter(|e| !is_regular(&e.state)) {
+            let distance = query.distance(first);
+            if distance.dlambda_m.is_nan() {
+                return Some(Found { entry: first, distance });
             }
-        } else {
-            for segment in &self.segments {
-                segment.seed_nearest(query, &mut best);
-            }
-            for segment in &self.segments {
-                segment.scan_nearest(query, &mut best);
+        }
+        for entry in self.irregular() {
+            let found = Found {
+                entry,
+                distance: query.distance(entry),
+            };
+            if !found.distance.dlambda_m.is_nan() && found.is_nearer_than(&best) {
+                best = Some(found);
             }
         }
         best
     }
 
-    /// Core's loop itself, over every entry in id order: the answer when
-    /// some state is non-finite or huge, where bounds prove nothing.
+    /// Core's loop itself, over every entry in id order: the answer for a
+    /// non-finite or huge query, where bounds prove nothing.
     fn brute_force(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
         let mut all: Vec<&Arc<Entry>> = self.segments.iter().flat_map(|s| s.entries()).collect();
         all.sort_unstable_by_key(|e| e.id);

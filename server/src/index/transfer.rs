@@ -1,28 +1,37 @@
 //! How the trees' centroids, computed for [`TREE_SAMPLES`], still bound eq
 //! (16) when a query uses another sample count n — so one tree serves every
-//! closure with n ≥ 5.
+//! closure. Two bounds, and the index takes the larger:
 //!
-//! For a difference curve D = A − B (quartic, control points Dₖ), the tree
-//! stores L(D) = Σₖ w̄ₖ Dₖ with w̄ the mean Bernstein weights at 20 samples.
-//! When n ≥ 5 the values D(tᵢ) at the n parameters determine a quartic, so
-//! there are coefficients αᵢ with Σᵢ αᵢ bₖ(tᵢ) = w̄ₖ for every k, i.e.
-//! L(D) = Σᵢ αᵢ D(tᵢ) for *every* quartic D. Then
+//! (1) For a difference curve D = A − B (quartic, control points Dₖ) the tree
+//! stores L(D) = Σₖ w̄ₖ Dₖ, w̄ the mean Bernstein weights at 20 samples. When
+//! n ≥ 5 the values D(tᵢ) at the n parameters determine a quartic, so there
+//! are αᵢ with Σᵢ αᵢ bₖ(tᵢ) = w̄ₖ for every k, i.e. L(D) = Σᵢ αᵢ D(tᵢ) for
+//! *every* quartic D, and
 //!
-//! ‖L(D)‖ ≤ maxᵢ|αᵢ| · Σᵢ‖D(tᵢ)‖ = γ · mean‖D(tᵢ)‖,  γ = n·maxᵢ|αᵢ|,
+//!   ‖L(D)‖ ≤ maxᵢ|αᵢ| · Σᵢ‖D(tᵢ)‖ = γ · mean‖D(tᵢ)‖,  γ = n·maxᵢ|αᵢ|.
 //!
-//! so the tree distance divided by γ is a lower bound of eq (16) at n. We
-//! take the minimum-norm α (a 5×5 solve); at n = 20 it is 1/20 each, γ = 1.
-//! The solve's residual r = Bα − w̄ is kept and charged to the slack:
-//! ‖L(D)‖ ≤ γ·mean‖D(tᵢ)‖ + Σ|rₖ|·maxₖ‖Dₖ‖. Below 5 samples no such bound
-//! exists (a quartic can vanish at ≤ 4 points and not elsewhere), and the
-//! index scans instead.
+//! We take the minimum-norm α (a 5×5 solve); at n = 20 it is 1/20 each,
+//! γ = 1. The solve's residual r = Bα − w̄ is charged to the slack:
+//! ‖L(D)‖ ≤ γ·mean‖D(tᵢ)‖ + Σ|rₖ|·maxₖ‖Dₖ‖. Below 5 samples there is no such
+//! γ (a quartic can vanish at ≤ 4 points and not elsewhere): γ = ∞.
+//!
+//! (2) With cₙ the sample centroid at n and σ = Σₖ|wₖ(n) − w̄ₖ|: since both
+//! weight sets sum to 1, cₙ(B) − c̄(B) = Σₖ (wₖ(n) − w̄ₖ)(Bₖ − c̄(B)), so
+//! ‖cₙ(B) − c̄(B)‖ ≤ σ·ρ(B) with ρ(B) = maxₖ‖Bₖ − c̄(B)‖ (the tree's radius),
+//! and by the centroid bound at n
+//!
+//!   mean‖D(tᵢ)‖ ≥ ‖cₙ(A) − cₙ(B)‖ ≥ ‖cₙ(A) − c̄(B)‖ − σ·ρ(B).
+//!
+//! (1) is tight for near states, (2) for far ones (where γ > 1 would
+//! otherwise let in every state within γ times the nearest distance).
 
-use super::centroid::{slack_m, CentroidWeights, TREE_SAMPLES};
+use super::centroid::{euclid_m, slack_m, CentroidWeights, TREE_SAMPLES};
+use super::kdtree::{box_distance_m, LowerBound};
 use swoop_core::bezier::bernstein;
 use swoop_core::maneuver::SHAPE_POINTS;
 
 /// Fewest samples that determine a quartic.
-pub(crate) const MIN_TRANSFER_SAMPLES: usize = SHAPE_POINTS;
+const MIN_TRANSFER_SAMPLES: usize = SHAPE_POINTS;
 
 /// Allowance for the rounding in the Bernstein weights themselves, on top of the solve's residual.
 const WEIGHT_ROUNDING: f64 = 1e-13;
@@ -31,58 +40,32 @@ const WEIGHT_ROUNDING: f64 = 1e-13;
 pub(crate) struct TreeBound {
     /// Effective sample count of the query (at least 2).
     pub samples: usize,
-    /// Tree distance ≤ γ · eq (16) distance (+ residual term).
+    /// Tree distance ≤ γ · eq (16) distance (+ residual term); ∞ below 5 samples.
     pub gamma: f64,
     /// Σ|rₖ| of the solve, plus the weights' rounding allowance.
     pub residual: f64,
+    /// σ = Σₖ|wₖ(n) − w̄ₖ| of bound (2).
+    pub sigma: f64,
 }
 
 impl TreeBound {
-    /// The bound for `samples` (as the closure gives it), or `None` below 5.
-    pub fn new(samples: usize) -> Option<TreeBound> {
+    /// The bounds' constants for `samples` (as the closure gives it).
+    pub fn new(samples: usize) -> TreeBound {
         let n = samples.max(2);
-        if n == TREE_SAMPLES {
-            return Some(TreeBound {
-                samples: n,
-                gamma: 1.0,
-                residual: 0.0,
-            });
-        }
-        if n < MIN_TRANSFER_SAMPLES {
-            return None;
-        }
         let target = CentroidWeights::new(TREE_SAMPLES).weights();
-        // B (5 × n): bₖ(tᵢ). Minimum-norm α = Bᵀ y with (B Bᵀ) y = w̄.
-        let basis: Vec<[f64; SHAPE_POINTS]> = (0..n)
-            .map(|i| {
-                let t = i as f64 / (n - 1) as f64;
-                std::array::from_fn(|k| bernstein(SHAPE_POINTS - 1, k, t))
-            })
-            .collect();
-        let mut gram = [[0.0; SHAPE_POINTS]; SHAPE_POINTS];
-        for b in &basis {
-            for (row, bj) in gram.iter_mut().zip(b) {
-                for (g, bk) in row.iter_mut().zip(b) {
-                    *g += bj * bk;
-                }
-            }
-        }
-        let y = solve(gram, target)?;
-        let alpha: Vec<f64> = basis
-            .iter()
-            .map(|b| b.iter().zip(&y).map(|(bk, yk)| bk * yk).sum())
-            .collect();
-        let mut residual = WEIGHT_ROUNDING;
-        for (k, wk) in target.iter().enumerate() {
-            let got: f64 = basis.iter().zip(&alpha).map(|(b, a)| a * b[k]).sum();
-            residual += (got - wk).abs();
-        }
-        let gamma = n as f64 * alpha.iter().fold(0.0, |m: f64, a| m.max(a.abs()));
-        (gamma.is_finite() && residual < 1e-9).then_some(TreeBound {
+        let own = CentroidWeights::new(n).weights();
+        let sigma = own.iter().zip(&target).map(|(w, t)| (w - t).abs()).sum();
+        let (gamma, residual) = if n == TREE_SAMPLES {
+            (1.0, 0.0)
+        } else {
+            gamma_and_residual(n, &target).unwrap_or((f64::INFINITY, 0.0))
+        };
+        TreeBound {
             samples: n,
             gamma,
             residual,
-        })
+            sigma: if n == TREE_SAMPLES { 0.0 } else { sigma },
+        }
     }
 
     /// What a tree distance may exceed γ × (computed eq 16 distance) by
@@ -96,6 +79,100 @@ impl TreeBound {
     }
 }
 
+/// γ and the residual of bound (1), or `None` when n < 5 (or the solve fails).
+fn gamma_and_residual(n: usize, target: &[f64; SHAPE_POINTS]) -> Option<(f64, f64)> {
+    if n < MIN_TRANSFER_SAMPLES {
+        return None;
+    }
+    // B (5 × n): bₖ(tᵢ), recomputed per pass rather than stored, so a huge
+    // sample count costs time (as it does in `distance()`) but no memory.
+    let basis = |i: usize| -> [f64; SHAPE_POINTS] {
+        let t = i as f64 / (n - 1) as f64;
+        std::array::from_fn(|k| bernstein(SHAPE_POINTS - 1, k, t))
+    };
+    let mut gram = [[0.0; SHAPE_POINTS]; SHAPE_POINTS];
+    for b in (0..n).map(basis) {
+        for (row, bj) in gram.iter_mut().zip(&b) {
+            for (g, bk) in row.iter_mut().zip(&b) {
+                *g += bj * bk;
+            }
+        }
+    }
+    // Minimum-norm α = Bᵀ y with (B Bᵀ) y = w̄.
+    let y = solve(gram, *target)?;
+    let mut max_alpha: f64 = 0.0;
+    let mut reproduced = [0.0; SHAPE_POINTS];
+    for b in (0..n).map(basis) {
+        let alpha: f64 = b.iter().zip(&y).map(|(bk, yk)| bk * yk).sum();
+        max_alpha = max_alpha.max(alpha.abs());
+        for (r, bk) in reproduced.iter_mut().zip(&b) {
+            *r += alpha * bk;
+        }
+    }
+    let residual = WEIGHT_ROUNDING + reproduced.iter().zip(target).map(|(r, w)| (r - w).abs()).sum::<f64>();
+    let gamma = n as f64 * max_alpha;
+    (gamma.is_finite() && residual < 1e-9).then_some((gamma, residual))
+}
+
+/// Both bounds for one query against one segment, in the tree's terms.
+pub(crate) struct ShapeBound {
+    tree_centroid_m: [f64; 3],
+    own_centroid_m: [f64; 3],
+    gamma: f64,
+    sigma: f64,
+    tree_slack_m: f64,
+    own_slack_m: f64,
+}
+
+impl ShapeBound {
+    /// `tree_centroid_m` / `own_centroid_m`: the query's centroids at 20 and
+    /// at its own sample count; `magnitude_m`: largest |coordinate| of the
+    /// query and the segment.
+    pub fn new(tb: &TreeBound, tree_centroid_m: [f64; 3], own_centroid_m: [f64; 3], magnitude_m: f64) -> Self {
+        Self {
+            tree_centroid_m,
+            own_centroid_m,
+            gamma: tb.gamma,
+            sigma: tb.sigma,
+            tree_slack_m: tb.tree_slack_m(magnitude_m),
+            own_slack_m: slack_m(tb.samples, magnitude_m) + slack_m(TREE_SAMPLES, magnitude_m),
+        }
+    }
+
+    fn combine(&self, tree_distance_m: f64, own_distance_m: f64, radius_m: f64) -> f64 {
+        // No γ below 5 samples: bound (1) says only that distances are ≥ 0.
+        let first = if self.gamma.is_finite() {
+            (tree_distance_m - self.tree_slack_m) / self.gamma
+        } else {
+            0.0
+        };
+        if self.sigma == 0.0 {
+            return first;
+        }
+        first.max(own_distance_m - self.sigma * radius_m - self.own_slack_m)
+    }
+}
+
+impl LowerBound for ShapeBound {
+    fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], max_radius_m: f64) -> f64 {
+        let own = if self.sigma == 0.0 {
+            0.0
+        } else {
+            box_distance_m(&self.own_centroid_m, lo, hi)
+        };
+        self.combine(box_distance_m(&self.tree_centroid_m, lo, hi), own, max_radius_m)
+    }
+
+    fn of_point(&self, centroid_m: &[f64; 3], radius_m: f64) -> f64 {
+        let own = if self.sigma == 0.0 {
+            0.0
+        } else {
+            euclid_m(&self.own_centroid_m, centroid_m)
+        };
+        self.combine(euclid_m(&self.tree_centroid_m, centroid_m), own, radius_m)
+    }
+}
+
 /// Gaussian elimination with partial pivoting; `None` if singular.
 fn solve(mut a: [[f64; SHAPE_POINTS]; SHAPE_POINTS], mut b: [f64; SHAPE_POINTS]) -> Option<[f64; SHAPE_POINTS]> {
     const N: usize = SHAPE_POINTS;
@@ -106,12 +183,15 @@ fn solve(mut a: [[f64; SHAPE_POINTS]; SHAPE_POINTS], mut b: [f64; SHAPE_POINTS])
         }
         a.swap(col, pivot);
         b.swap(col, pivot);
-        for row in col + 1..N {
-            let f = a[row][col] / a[col][col];
-            for k in col..N {
-                a[row][k] -= f * a[col][k];
+        let (done, rest) = a.split_at_mut(col + 1);
+        let pivot_row = &done[col];
+        let (b_done, b_rest) = b.split_at_mut(col + 1);
+        for (row, b_row) in rest.iter_mut().zip(b_rest.iter_mut()) {
+            let f = row[col] / pivot_row[col];
+            for (x, p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
             }
-            b[row] -= f * b[col];
+            *b_row -= f * b_done[col];
         }
     }
     let mut x = [0.0; N];
@@ -124,7 +204,7 @@ fn solve(mut a: [[f64; SHAPE_POINTS]; SHAPE_POINTS], mut b: [f64; SHAPE_POINTS])
 
 #[cfg(test)]
 mod tests {
-    use super::super::centroid::{euclid_m, magnitude_m, shape_of};
+    use super::super::centroid::{euclid_m, magnitude_m, radius_m, shape_of};
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -132,14 +212,17 @@ mod tests {
     use swoop_core::Vector3;
 
     #[test]
-    fn exists_from_five_samples_and_is_one_at_the_tree_count() {
+    fn gamma_exists_from_five_samples_and_is_one_at_the_tree_count() {
         for n in 0..5 {
-            assert_eq!(TreeBound::new(n), None, "{n}");
+            let b = TreeBound::new(n);
+            assert!(b.gamma.is_infinite() && b.sigma > 0.1, "{n}: {b:?}");
         }
-        assert_eq!(TreeBound::new(20).unwrap().gamma, 1.0);
+        let at_tree = TreeBound::new(20);
+        assert_eq!((at_tree.gamma, at_tree.sigma, at_tree.residual), (1.0, 0.0, 0.0));
         for n in [5, 6, 10, 19, 21, 40, 200] {
-            let b = TreeBound::new(n).unwrap();
-            assert!(b.gamma >= 0.99 && b.gamma < 20.0 && b.residual < 1e-12, "{n}: {b:?}");
+            let b = TreeBound::new(n);
+            assert!(b.gamma >= 0.99 && b.gamma < 2.0 && b.residual < 1e-12, "{n}: {b:?}");
+            assert!(b.sigma > 0.0 && b.sigma < 0.5, "{n}: {b:?}");
         }
     }
 
@@ -156,7 +239,7 @@ mod tests {
         };
         for k in 0..4000 {
             let n = [5, 6, 7, 9, 13, 21, 30, 64][k % 8];
-            let bound = TreeBound::new(n).unwrap();
+            let bound = TreeBound::new(n);
             let a = ManeuverState {
                 entry_speed_mps: 1.0,
                 shape_m: std::array::from_fn(|_| point(2.0)),
@@ -182,7 +265,7 @@ mod tests {
         // At n = 5 the quartic vanishing at all sample points but tᵢ exists;
         // for the i with the largest |αᵢ| it makes the bound an equality.
         let n = 5;
-        let bound = TreeBound::new(n).unwrap();
+        let bound = TreeBound::new(n);
         let tree = CentroidWeights::new(TREE_SAMPLES).weights();
         let collocation: [[f64; SHAPE_POINTS]; SHAPE_POINTS] = std::array::from_fn(|j| {
             let t = j as f64 / (n - 1) as f64;
@@ -207,5 +290,41 @@ mod tests {
             tightest = tightest.max(lower / (bound.gamma * d));
         }
         assert!(tightest > 1.0 - 1e-9, "{tightest}");
+    }
+
+    #[test]
+    fn the_combined_bound_never_exceeds_the_shape_distance_near_or_far() {
+        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        let tree = CentroidWeights::new(TREE_SAMPLES);
+        for k in 0..6000 {
+            let n = [0, 2, 3, 4, 5, 7, 10, 20, 33][k % 9];
+            let tb = TreeBound::new(n);
+            let own = CentroidWeights::new(n);
+            let mut point = |scale: f64| {
+                Vector3::new(
+                    rng.random_range(-scale..scale),
+                    rng.random_range(-scale..scale),
+                    rng.random_range(-scale..scale),
+                )
+            };
+            let a = ManeuverState {
+                entry_speed_mps: 1.0,
+                shape_m: std::array::from_fn(|_| point(2.0)),
+            };
+            let offset = point([1e-9, 1.0, 100.0][k % 3]);
+            let mut b = a.clone();
+            let small = [1e-9, 1e-3, 0.1, 1.0][k % 4];
+            b.shape_m.iter_mut().for_each(|p| *p += offset + point(small));
+            let (sa, sb) = (shape_of(&a), shape_of(&b));
+            let magnitude = magnitude_m(&sa).max(magnitude_m(&sb));
+            let bound = ShapeBound::new(&tb, tree.centroid_m(&sa), own.centroid_m(&sa), magnitude);
+            let cb = tree.centroid_m(&sb);
+            let lower = bound.of_point(&cb, radius_m(&sb, &cb));
+            let d = a.distance(&b, n).dlambda_m;
+            assert!(lower <= d, "n {n}: {lower} > {d}");
+            // The box form is never above the point form for a box around the point.
+            let node = bound.of_node(&cb, &cb, radius_m(&sb, &cb));
+            assert!(node <= lower + 1e-12);
+        }
     }
 }

@@ -62,6 +62,52 @@ fn readers_during_inserts_see_whole_snapshots() {
 }
 
 #[test]
+fn concurrent_updates_lose_nothing_even_during_inserts() {
+    let mut gen = Gen::new(202);
+    let mut ms = gen.maneuvers(300);
+    for m in &mut ms {
+        while m.actions.len() < 4 {
+            let extra = gen.maneuver(m.state.clone()).actions;
+            m.actions.extend(extra);
+        }
+        m.actions.truncate(4);
+    }
+    let index = StateIndex::from_maneuvers(ms.clone());
+    let later = gen.maneuvers(2000);
+    // Four threads each own one action ordinal of every maneuver and bump it
+    // 20 times, while another inserts (merging segments) underneath.
+    std::thread::scope(|scope| {
+        for ordinal in 0..4usize {
+            let (index, ms) = (&index, &ms);
+            scope.spawn(move || {
+                for round in 1..=20u64 {
+                    for m in ms {
+                        let a = &m.actions[ordinal];
+                        assert!(index.update_action(m.id, a.primitive_id, round as f64, round));
+                    }
+                }
+            });
+        }
+        scope.spawn(|| {
+            for chunk in later.chunks(100) {
+                index.insert(chunk.to_vec());
+            }
+        });
+    });
+    for m in &mut ms {
+        for a in &mut m.actions {
+            (a.q, a.visits) = (20.0, 20);
+        }
+    }
+    ms.extend(later);
+    let reference = Reference::new(&ms);
+    for m in ms.iter().take(300) {
+        let closure = Closure::default();
+        assert_eq!(index.lookup(&m.state, &closure), reference.expected(&m.state, &closure));
+    }
+}
+
+#[test]
 fn readers_during_updates_see_consistent_answers() {
     let mut gen = Gen::new(201);
     let mut ms = gen.maneuvers(1500);

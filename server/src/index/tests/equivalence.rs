@@ -3,6 +3,7 @@
 use super::gen::{check_queries, Gen, Reference};
 use crate::index::{IndexedManeuver, Lookup, StateIndex};
 use swoop_core::library::Closure;
+use swoop_core::maneuver::ManeuverState;
 
 #[test]
 fn empty_index_answers_nothing() {
@@ -90,6 +91,22 @@ fn matches_brute_force_at_other_sample_counts() {
 }
 
 #[test]
+fn sample_counts_too_large_for_a_table_still_match() {
+    let mut gen = Gen::new(31);
+    let ms = gen.maneuvers(60);
+    let reference = Reference::new(&ms);
+    let index = StateIndex::from_maneuvers(ms.clone());
+    for _ in 0..20 {
+        let state = gen.query(&ms);
+        let closure = Closure {
+            samples: 5000,
+            ..gen.closure()
+        };
+        assert_eq!(index.lookup(&state, &closure), reference.expected(&state, &closure));
+    }
+}
+
+#[test]
 fn odd_closures_match_brute_force() {
     let mut gen = Gen::new(40);
     let ms = gen.maneuvers(300);
@@ -134,18 +151,50 @@ fn non_finite_and_huge_values_match_brute_force() {
         let expected = clean_reference.expected(&state, &closure);
         assert!(same(&clean.lookup(&state, &closure), &expected), "{expected:?}");
     }
-    // Stored states that defeat bounds: NaN, infinite, astronomically far.
-    ms[3].state.shape_m[2].x = f64::NAN;
-    ms[40].state.entry_speed_mps = f64::INFINITY;
-    ms[77].state.shape_m[4].y = 1e200;
-    let index = StateIndex::from_maneuvers(ms.clone());
-    let reference = Reference::new(&ms);
-    for k in 0..200 {
-        let mut state = gen.query(&ms);
-        if k % 10 == 0 {
-            state.shape_m[1].z = f64::NAN;
+    // Stored states that defeat bounds: NaN (also in the first state by id,
+    // which core's nearest scan then never leaves), infinite, astronomically far.
+    type Spoil = fn(&mut ManeuverState);
+    let spoils: [(usize, Spoil); 5] = [
+        (3, |s| s.shape_m[2].x = f64::NAN),
+        (40, |s| s.entry_speed_mps = f64::INFINITY),
+        (77, |s| s.shape_m[4].y = 1e200),
+        (120, |s| s.entry_speed_mps = f64::NAN),
+        (0, |s| s.shape_m[1].z = f64::NAN),
+    ];
+    for last in 1..=spoils.len() {
+        let mut spoilt = ms.clone();
+        for (i, spoil) in &spoils[..last] {
+            spoil(&mut spoilt[*i].state);
         }
-        let closure = gen.closure();
+        let index = StateIndex::from_maneuvers(gen.shuffled(&spoilt));
+        let reference = Reference::new(&spoilt);
+        for k in 0..150 {
+            let mut state = gen.query(&spoilt);
+            if k % 10 == 0 {
+                state.shape_m[1].z = f64::NAN;
+            }
+            let closure = gen.closure();
+            let expected = reference.expected(&state, &closure);
+            assert!(same(&index.lookup(&state, &closure), &expected), "{last}: {expected:?}");
+        }
+    }
+    // Nothing regular at all: infinite speeds (shapes still comparable) and NaN shapes.
+    let mut all_bad = gen.maneuvers(40);
+    for (i, m) in all_bad.iter_mut().enumerate() {
+        if i % 2 == 0 {
+            m.state.entry_speed_mps = f64::INFINITY;
+        } else {
+            m.state.shape_m[3].x = f64::NAN;
+        }
+    }
+    // Inserted newest first, so the segments do not hold them in id order.
+    let index = StateIndex::new();
+    for chunk in all_bad.rchunks(7) {
+        index.insert(chunk.to_vec());
+    }
+    let reference = Reference::new(&all_bad);
+    for _ in 0..50 {
+        let (state, closure) = (gen.query(&all_bad), gen.closure());
         let expected = reference.expected(&state, &closure);
         assert!(same(&index.lookup(&state, &closure), &expected), "{expected:?}");
     }

@@ -3,6 +3,5 @@
 mod concurrency;
 mod equivalence;
 mod gen;
-mod prof;
 mod scale;
 mod writes;

@@ -1,5 +1,6 @@
-//! Lookup time at a million maneuvers (run with `--release -- --ignored
-//! --nocapture`; prints figures, asserts only answers, never wall-clock time).
+//! Lookup time at a million maneuvers. Run with
+//! `cargo test --release -p swoop-server --lib index::tests::scale -- --ignored --nocapture`;
+//! it prints figures and asserts only answers, never wall-clock time.
 
 use super::gen::{Gen, Reference};
 use crate::index::StateIndex;
@@ -7,17 +8,45 @@ use std::time::{Duration, Instant};
 use swoop_core::library::Closure;
 use swoop_core::maneuver::ManeuverState;
 
-fn time_lookups(index: &StateIndex, queries: &[(ManeuverState, Closure)]) -> (Duration, Duration, usize) {
-    let (mut total, mut worst, mut confident) = (Duration::ZERO, Duration::ZERO, 0);
+/// Mean, 99th percentile and worst wall-clock lookup time, the mean CPU
+/// time of this thread per lookup (unaffected by other processes taking
+/// the CPU: wall-clock outliers on a busy machine are mostly preemption),
+/// and how many lookups were confident.
+fn time_lookups(index: &StateIndex, queries: &[(ManeuverState, Closure)]) -> String {
+    let mut times = Vec::with_capacity(queries.len());
+    let mut confident = 0;
+    let cpu_before = thread_cpu_s();
     for (s, c) in queries {
         let start = Instant::now();
-        let got = index.lookup(s, c);
-        let took = start.elapsed();
-        total += took;
-        worst = worst.max(took);
-        confident += usize::from(got.confident);
+        confident += usize::from(index.lookup(s, c).confident);
+        times.push(start.elapsed());
     }
-    (total / queries.len() as u32, worst, confident)
+    let cpu = thread_cpu_s()
+        .zip(cpu_before)
+        .map(|(after, before)| (after - before) / queries.len() as f64);
+    times.sort_unstable();
+    let mean = times.iter().sum::<Duration>() / times.len() as u32;
+    let p99 = times[times.len() * 99 / 100];
+    format!(
+        "wall mean {mean:?}, p99 {p99:?}, worst {:?}; CPU mean {:?}; confident {confident}/{}",
+        times[times.len() - 1],
+        cpu.map(Duration::from_secs_f64),
+        queries.len()
+    )
+}
+
+/// User + system time of this thread, from /proc (10 ms ticks: use over many lookups).
+fn thread_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    Some(ticks as f64 / 100.0)
+}
+
+fn resident_mib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    Some(line.split_whitespace().nth(1)?.parse::<u64>().ok()? / 1024)
 }
 
 #[test]
@@ -25,77 +54,57 @@ fn time_lookups(index: &StateIndex, queries: &[(ManeuverState, Closure)]) -> (Du
 fn million_maneuver_lookup_time() {
     let mut gen = Gen::new(300);
     let ms = gen.maneuvers(1_000_000);
+    let before = resident_mib();
     let start = Instant::now();
     let index = StateIndex::from_maneuvers(ms.clone());
-    println!("build of {} maneuvers: {:?}", index.maneuver_count(), start.elapsed());
-    let near: Vec<_> = (0..2000).map(|_| (gen.query(&ms), Closure::default())).collect();
-    let far: Vec<_> = (0..500)
-        .map(|_| {
-            let mut s = gen.state();
-            s.entry_speed_mps += 20.0;
-            (s, Closure::default())
-        })
-        .collect();
-    let other_samples: Vec<_> = (0..200)
-        .map(|_| {
-            let c = Closure {
-                samples: 10,
-                ..Closure::default()
-            };
-            (gen.query(&ms), c)
-        })
-        .collect();
-    for _ in 0..2 {
-        for (name, queries) in [
-            ("default closure", &near),
-            ("nothing ε-close", &far),
-            ("samples = 10", &other_samples),
-        ] {
-            let (mean, worst, confident) = time_lookups(&index, queries);
-            println!(
-                "{name}: mean {mean:?}, worst {worst:?}, confident {confident}/{}",
-                queries.len()
-            );
-            let mut times: Vec<(Duration, usize)> = queries
-                .iter()
-                .enumerate()
-                .map(|(k, (s, c))| {
-                    let t = Instant::now();
-                    index.lookup(s, c);
-                    (t.elapsed(), k)
-                })
-                .collect();
-            times.sort();
-            let n = times.len();
-            println!(
-                "  p50 {:?} p90 {:?} p99 {:?} max {:?}",
-                times[n / 2].0,
-                times[n * 9 / 10].0,
-                times[n * 99 / 100].0,
-                times[n - 1].0
-            );
-            for (t, k) in times.iter().rev().take(3) {
-                let (s, c) = &queries[*k];
-                println!(
-                    "   slow {t:?}: {:?} u {} conf {}",
-                    c.samples,
-                    s.entry_speed_mps,
-                    index.lookup(s, c).confident
-                );
-            }
-        }
+    println!(
+        "build of {} maneuvers ({} primitives): {:?}; resident {before:?} → {:?} MiB",
+        index.maneuver_count(),
+        index.primitive_count(),
+        start.elapsed(),
+        resident_mib()
+    );
+    let with = |samples: usize, gen: &mut Gen, n: usize, far: bool| -> Vec<(ManeuverState, Closure)> {
+        (0..n)
+            .map(|_| {
+                let mut s = gen.query(&ms);
+                if far {
+                    s.entry_speed_mps += 20.0;
+                }
+                let c = Closure {
+                    samples,
+                    ..Closure::default()
+                };
+                (s, c)
+            })
+            .collect()
+    };
+    let cases = [
+        ("default closure, queries near and far", with(20, &mut gen, 5000, false)),
+        (
+            "default closure, nothing ε-close (u + 20 m/s)",
+            with(20, &mut gen, 3000, true),
+        ),
+        ("samples = 10", with(10, &mut gen, 2000, false)),
+        ("samples = 3 (no tree bound)", with(3, &mut gen, 100, false)),
+    ];
+    for (name, queries) in &cases {
+        time_lookups(&index, queries); // warm up
+        println!("{name}: {}", time_lookups(&index, queries));
     }
     let start = Instant::now();
     index.insert(gen.maneuvers(10));
     println!("insert of 10 into 1M: {:?}", start.elapsed());
+    let m = ms.iter().find(|m| !m.actions.is_empty()).unwrap();
+    let start = Instant::now();
+    assert!(index.update_action(m.id, m.actions[0].primitive_id, 7.0, 9));
+    println!("update_action: {:?}", start.elapsed());
+    // A few answers against core's brute force (a second each at this size).
+    let index = StateIndex::from_maneuvers(ms.clone());
     let reference = Reference::new(&ms);
-    let index = StateIndex::from_maneuvers(ms);
-    for (s, c) in near
-        .iter()
-        .take(3)
-        .chain(far.iter().take(2))
-        .chain(other_samples.iter().take(2))
-    {
-        assert_eq!(index.lookup(s, c), reference.expected(s, c));
+    for (_, queries) in &cases {
+        for (s, c) in queries.iter().take(2) {
+            assert_eq!(index.lookup(s, c), reference.expected(s, c));
+        }
     }
 }
