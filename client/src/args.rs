@@ -8,7 +8,7 @@ use std::path::PathBuf;
 #[command(
     name = "swoop",
     version,
-    about = "Swift quadcopter maneuvers: fly courses, find the baseline's limit"
+    about = "Swift quadcopter maneuvers: fly courses, learn primitives, use a swoop server"
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -25,7 +25,16 @@ pub enum Command {
     Train(TrainArgs),
     /// Fly baseline and agent on the same nominal path and speed scale.
     Compare(CompareArgs),
+    /// Inspect and move a swoop server's library: stats, ls, show, export, import.
+    Library(LibraryArgs),
+    /// Start a server in-process, train a course's turns on it over gRPC (default: the maze), and compare.
+    #[cfg(feature = "demo")]
+    Demo(DemoArgs),
 }
+
+/// Help text of `--server` where a local `--library FILE` is the alternative.
+const SERVER_HELP: &str = "A swoop server's gRPC URL (e.g. http://127.0.0.1:50051) to use instead of a \
+    local --library file; without either, the env SWOOP_SERVER";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Controller {
@@ -63,9 +72,11 @@ pub struct FlyArgs {
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
-    /// The library of learned primitives (needed by `--controller agent`).
-    #[arg(long)]
+    /// The library of learned primitives (`--controller agent` needs it or --server).
+    #[arg(long, conflicts_with = "server")]
     pub library: Option<PathBuf>,
+    #[arg(long, value_name = "URL", help = SERVER_HELP)]
+    pub server: Option<String>,
     #[command(flatten)]
     pub closure: ClosureArgs,
 }
@@ -98,12 +109,21 @@ pub enum Catalog {
 }
 
 #[derive(Debug, Args)]
+#[command(
+    after_help = "With --server the job runs on the server and this command watches it; \
+    Ctrl-C stops watching but does not cancel the job."
+)]
 pub struct TrainArgs {
     #[command(flatten)]
     pub set: TrainingSet,
-    /// Where to write the library (JSON, the format in the README).
+    /// Where to write the library (JSON, the format in the README). With
+    /// --server: optional, the server's whole library is exported there at the end.
     #[arg(long)]
-    pub library: PathBuf,
+    pub library: Option<PathBuf>,
+    /// Train on this swoop server (gRPC URL) instead of here; default: the env
+    /// SWOOP_SERVER when no --library is given. Ctrl-C stops watching, the job goes on.
+    #[arg(long, value_name = "URL")]
+    pub server: Option<String>,
     /// Episodes per maneuver (paper V-A: 200).
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub iterations: u32,
@@ -113,10 +133,10 @@ pub struct TrainArgs {
     /// agent with the library so far and learns the turn entries it meets.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
     pub passes: u32,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores). Local training only.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub threads: Option<u32>,
-    /// Airframe file (default: the FPV250).
+    /// Airframe file (default: the FPV250). Local training only.
     #[arg(long)]
     pub vehicle: Option<PathBuf>,
     #[arg(long)]
@@ -127,8 +147,11 @@ pub struct TrainArgs {
 pub struct CompareArgs {
     #[command(flatten)]
     pub course: CourseArgs,
-    #[arg(long)]
-    pub library: PathBuf,
+    /// The agent's library file (or --server).
+    #[arg(long, conflicts_with = "server")]
+    pub library: Option<PathBuf>,
+    #[arg(long, value_name = "URL", help = SERVER_HELP)]
+    pub server: Option<String>,
     /// Speed scale (default: the baseline's limit stored in the course).
     #[arg(long, value_parser = parse_speed_scale, allow_hyphen_values = true)]
     pub speed_scale: Option<f64>,
@@ -139,6 +162,103 @@ pub struct CompareArgs {
     pub closure: ClosureArgs,
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct LibraryArgs {
+    #[command(subcommand)]
+    pub command: LibraryCommand,
+    /// The swoop server's gRPC URL.
+    #[arg(long, global = true, value_name = "URL", env = "SWOOP_SERVER", default_value = crate::remote::DEFAULT_SERVER)]
+    pub server: String,
+    /// Print one JSON object instead of text.
+    #[arg(long, global = true)]
+    pub json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum LibraryCommand {
+    /// Counts and ranges of the stored maneuvers.
+    Stats,
+    /// List stored maneuvers, filtered by their state's descriptors.
+    Ls(ListArgs),
+    /// One maneuver with its state and every primitive explored for it.
+    Show {
+        /// The maneuver's id (as `ls` shows it).
+        id: i64,
+    },
+    /// Write the whole library to FILE (the portable swoop-library JSON).
+    Export { file: PathBuf },
+    /// Add the maneuvers of a library FILE to the server's library.
+    Import {
+        file: PathBuf,
+        /// Delete every stored maneuver first.
+        #[arg(long)]
+        replace: bool,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct ListArgs {
+    /// Entry speed at least this (m/s).
+    #[arg(long, value_name = "M/S", value_parser = parse_finite, allow_hyphen_values = true)]
+    pub min_speed: Option<f64>,
+    /// Entry speed at most this (m/s).
+    #[arg(long, value_name = "M/S", value_parser = parse_finite, allow_hyphen_values = true)]
+    pub max_speed: Option<f64>,
+    /// Turn angle at least this (degrees).
+    #[arg(long, value_name = "DEG", value_parser = parse_finite, allow_hyphen_values = true)]
+    pub min_angle: Option<f64>,
+    /// Turn angle at most this (degrees).
+    #[arg(long, value_name = "DEG", value_parser = parse_finite, allow_hyphen_values = true)]
+    pub max_angle: Option<f64>,
+    /// Altitude change through the turn at least this (m, negative: a dive).
+    #[arg(long, value_name = "M", value_parser = parse_finite, allow_hyphen_values = true)]
+    pub min_climb: Option<f64>,
+    /// Altitude change through the turn at most this (m).
+    #[arg(long, value_name = "M", value_parser = parse_finite, allow_hyphen_values = true)]
+    pub max_climb: Option<f64>,
+    /// Only maneuvers learned by this training job.
+    #[arg(long, value_name = "ID")]
+    pub job: Option<i64>,
+    /// Show at most this many maneuvers (0: all, paging through the server's list).
+    #[arg(long, default_value_t = 100)]
+    pub limit: usize,
+}
+
+#[cfg(feature = "demo")]
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// The built-in course whose turns the demo trains and flies.
+    #[arg(long, default_value = "maze")]
+    pub course: String,
+    /// Episodes per maneuver of the training job.
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub iterations: u32,
+    /// Training passes of the job.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
+    pub passes: u32,
+    /// Seed of the training job.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also fly disturbance seeds 1..=K with each controller.
+    #[arg(long, value_name = "K", default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    pub seeds: u64,
+    #[command(flatten)]
+    pub closure: ClosureArgs,
+    /// Print the comparison as JSON, with the server's addresses and the job.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A finite number (negative allowed).
+pub fn parse_finite(text: &str) -> Result<f64, String> {
+    let v: f64 = text.trim().parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("must be a finite number, got {text}"))
+    }
 }
 
 /// A non-negative finite number.

@@ -1,11 +1,14 @@
-//! `swoop`: fly simulated quadcopters over swoop's courses and find the
-//! baseline's limits. Errors are one line on stderr with a non-zero exit.
+//! `swoop`: fly simulated quadcopters over swoop's courses, learn motion
+//! primitives, and use a swoop server's library over gRPC. Errors are one
+//! line on stderr (`swoop: error: ...`) with a non-zero exit.
 
 mod args;
 mod commands;
 mod course_file;
 mod output;
+mod remote;
 mod summary;
+mod table;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -23,17 +26,30 @@ fn main() -> ExitCode {
                 eprint!("{e}");
                 return ExitCode::from(2);
             }
-            // Clap's message is several lines; the first one names the problem.
-            let text = e.to_string();
-            eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+            eprintln!("swoop: {}", first_paragraph(&e.to_string()));
             return ExitCode::from(2);
         }
     };
     match commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            eprintln!("swoop: error: {}", format!("{e:#}").replace('\n', " "));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// Clap's message is several lines; the first paragraph names the problem
+/// (with a missing argument, on the indented lines after the first).
+fn first_paragraph(text: &str) -> String {
+    let words: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect();
+    if words.is_empty() {
+        "error: bad arguments".to_string()
+    } else {
+        words.join(" ")
     }
 }

@@ -5,6 +5,8 @@ use std::process::Command;
 fn swoop(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_swoop"))
         .args(args)
+        // A user's SWOOP_SERVER would turn local runs into remote ones.
+        .env_remove("SWOOP_SERVER")
         .output()
         .expect("run swoop")
 }

@@ -51,16 +51,7 @@ pub struct AgentPilot<'a> {
 }
 
 fn not_confident() -> Decision {
-    Decision {
-        confident: false,
-        maneuver_index: None,
-        maneuver_label: None,
-        distance: None,
-        q: None,
-        visits: None,
-        primitive: None,
-        veto: None,
-    }
+    Decision::not_confident()
 }
 
 impl<'a> AgentPilot<'a> {

@@ -97,6 +97,22 @@ pub struct Decision {
     pub veto: Option<String>,
 }
 
+impl Decision {
+    /// No stored state qualifies, and none is named.
+    pub fn not_confident() -> Decision {
+        Decision {
+            confident: false,
+            maneuver_index: None,
+            maneuver_label: None,
+            distance: None,
+            q: None,
+            visits: None,
+            primitive: None,
+            veto: None,
+        }
+    }
+}
+
 /// What the agent asks for at a turn; implemented by the in-memory library
 /// here and, in the service, by the server's index and its remote client.
 pub trait PrimitiveSource {

@@ -28,13 +28,16 @@ pub struct Args {
     /// Training workers (jobs learned at once).
     #[arg(long, env = "SWOOP_WORKERS")]
     pub workers: Option<usize>,
+    /// Maneuvers of one job learned in parallel (0: the cores divided among the workers).
+    #[arg(long, env = "SWOOP_JOB_THREADS")]
+    pub job_threads: Option<usize>,
     /// Training-job lease in seconds: how soon a job whose worker died is taken over.
     #[arg(long, env = "SWOOP_LEASE_S")]
     pub lease_s: Option<f64>,
     /// Log format.
     #[arg(long, env = "SWOOP_LOG_FORMAT", value_parser = ["text", "json"])]
     pub log_format: Option<String>,
-    /// TOML file with any of: database, grpc_addr, http_addr, workers, lease_s, log_format.
+    /// TOML file with any of: database, grpc_addr, http_addr, workers, job_threads, lease_s, log_format.
     #[arg(long, env = "SWOOP_CONFIG")]
     pub config: Option<PathBuf>,
 }
@@ -46,6 +49,7 @@ struct FileSettings {
     grpc_addr: Option<SocketAddr>,
     http_addr: Option<SocketAddr>,
     workers: Option<usize>,
+    job_threads: Option<usize>,
     lease_s: Option<f64>,
     log_format: Option<String>,
 }
@@ -72,6 +76,10 @@ impl Args {
         if workers == 0 || workers > 64 {
             bail!("workers must be in [1, 64], got {workers}");
         }
+        let job_threads = self.job_threads.or(file.job_threads).unwrap_or(0);
+        if job_threads > 256 {
+            bail!("job_threads must be at most 256, got {job_threads}");
+        }
         let lease_s = self.lease_s.or(file.lease_s).unwrap_or(15.0);
         if !(lease_s.is_finite() && (0.5..=3600.0).contains(&lease_s)) {
             bail!("lease_s must be in [0.5, 3600] seconds, got {lease_s}");
@@ -96,6 +104,7 @@ impl Args {
                     .unwrap_or_else(|| "0.0.0.0:8080".parse().expect("a valid address")),
                 workers,
                 lease: Duration::from_secs_f64(lease_s),
+                threads_per_job: job_threads,
             },
             json_logs: log_format == "json",
         })

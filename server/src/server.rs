@@ -20,6 +20,9 @@ pub struct ServerConfig {
     pub http_addr: SocketAddr,
     pub workers: usize,
     pub lease: Duration,
+    /// Maneuvers of one job learned in parallel; 0 means the machine's
+    /// cores divided among the workers.
+    pub threads_per_job: usize,
 }
 
 /// A started service. Dropping it does not stop it; call `shutdown`.
@@ -76,6 +79,13 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<RunningServer> {
         WorkerConfig {
             workers: config.workers,
             lease: config.lease,
+            threads_per_job: match config.threads_per_job {
+                0 => {
+                    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                    (cores / config.workers.max(1)).max(1)
+                }
+                n => n,
+            },
         },
     );
     tracing::info!(%grpc_addr, %http_addr, workers = config.workers, database = %config.database, "swoop-server started");

@@ -1,13 +1,17 @@
 //! `swoop compare`: baseline and agent on the same nominal path and speed
-//! scale, nominal and over disturbance seeds.
+//! scale, nominal and over disturbance seeds. The flying and the printing
+//! take any `PrimitiveSource`, so a local file, a server and `demo` compare
+//! the same way.
 
-use super::{closure, load, load_library};
+use super::primitives::Primitives;
+use super::{closure, load};
 use crate::args::CompareArgs;
 use crate::output::{emit, emit_json};
 use anyhow::Result;
 use serde::Serialize;
 use std::fmt::Write;
 use swoop_core::agent::AgentPilot;
+use swoop_core::library::{Closure, PrimitiveSource};
 use swoop_core::mission::{fly, BaselinePilot, FlightOptions, FlightReport, Mission, MissionConfig};
 
 #[derive(Serialize)]
@@ -40,7 +44,7 @@ struct Spread {
 }
 
 #[derive(Serialize)]
-struct Comparison {
+pub struct Comparison {
     course: String,
     speed_scale: f64,
     baseline: FlightReport,
@@ -76,19 +80,29 @@ fn spread(reports: &[&FlightReport]) -> Spread {
 
 pub fn run(args: CompareArgs) -> Result<()> {
     let (course, vehicle) = load(&args.course)?;
-    let library = load_library(&args.library)?;
+    let primitives = Primitives::open(&args.library, &args.server, "compare")?;
     let scale = args
         .speed_scale
         .unwrap_or_else(|| Mission::default_speed_scale(&course));
     let mission = Mission::plan(&course, &vehicle, scale, &MissionConfig::default())?;
-    let closure = closure(&args.closure);
+    let comparison = compare(&mission, primitives.source(), &closure(&args.closure), args.seeds);
+    if args.json {
+        emit_json(&comparison)?;
+    } else {
+        emit(&render(&comparison))?;
+    }
+    primitives.check()
+}
+
+/// Fly baseline and agent (with `source`) nominally and over seeds 1..=`seeds`.
+pub fn compare(mission: &Mission, source: &dyn PrimitiveSource, closure: &Closure, seeds: u64) -> Comparison {
     let run = |seed: Option<u64>| {
         let options = FlightOptions {
             seed,
             ..FlightOptions::default()
         };
-        let (b, _) = fly(&mission, &mut BaselinePilot::new(&mission), &options);
-        let (a, _) = fly(&mission, &mut AgentPilot::new(&mission, &library, &closure), &options);
+        let (b, _) = fly(mission, &mut BaselinePilot::new(mission), &options);
+        let (a, _) = fly(mission, &mut AgentPilot::new(mission, source, closure), &options);
         (b, a)
     };
     let (baseline, agent) = run(None);
@@ -105,7 +119,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             improvement_pct: improvement(b.execution_time_s, a.execution_time_s),
         })
         .collect();
-    let seeded: Vec<(u64, FlightReport, FlightReport)> = (1..=args.seeds)
+    let seeded: Vec<(u64, FlightReport, FlightReport)> = (1..=seeds)
         .map(|s| {
             let (b, a) = run(Some(s));
             (s, b, a)
@@ -122,9 +136,9 @@ pub fn run(args: CompareArgs) -> Result<()> {
             improvement_pct: improvement(b.navigation_time_s, a.navigation_time_s),
         })
         .collect();
-    let comparison = Comparison {
-        course: course.name.clone(),
-        speed_scale: scale,
+    Comparison {
+        course: mission.course.name.clone(),
+        speed_scale: mission.speed_scale,
         improvement_pct: improvement(baseline.navigation_time_s, agent.navigation_time_s),
         baseline_over_seeds: spread(&seeded.iter().map(|(_, b, _)| b).collect::<Vec<_>>()),
         agent_over_seeds: spread(&seeded.iter().map(|(_, _, a)| a).collect::<Vec<_>>()),
@@ -132,10 +146,11 @@ pub fn run(args: CompareArgs) -> Result<()> {
         agent,
         turns,
         seeds,
-    };
-    if args.json {
-        return emit_json(&comparison);
     }
+}
+
+/// The readable comparison: totals, one line per turn, the seeds' spread.
+pub fn render(comparison: &Comparison) -> String {
     let mut out = String::new();
     let fmt = |v: Option<f64>| v.map_or("     -".to_string(), |v| format!("{v:>6.2}"));
     let outcome = |r: &FlightReport| match (&r.navigation_time_s, &r.crash_reason) {
@@ -143,7 +158,11 @@ pub fn run(args: CompareArgs) -> Result<()> {
         (_, Some(why)) => format!("CRASHED ({why})"),
         _ => "did not finish".to_string(),
     };
-    let _ = writeln!(out, "{} at speed scale {:.3}", comparison.course, scale);
+    let _ = writeln!(
+        out,
+        "{} at speed scale {:.3}",
+        comparison.course, comparison.speed_scale
+    );
     let _ = writeln!(
         out,
         "baseline {}   agent {}   improvement {}%",
@@ -164,7 +183,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             fmt(t.improvement_pct)
         );
     }
-    if args.seeds > 0 {
+    if !comparison.seeds.is_empty() {
         let s = |sp: &Spread| {
             format!(
                 "{} crashes of {}, time mean {} min {} max {}",
@@ -178,11 +197,10 @@ pub fn run(args: CompareArgs) -> Result<()> {
         let _ = writeln!(
             out,
             "over seeds 1..={}: baseline {}; agent {}",
-            args.seeds,
+            comparison.seeds.len(),
             s(&comparison.baseline_over_seeds),
             s(&comparison.agent_over_seeds)
         );
     }
-    emit(&out)?;
-    Ok(())
+    out
 }

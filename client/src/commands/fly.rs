@@ -1,6 +1,7 @@
 //! `swoop fly`: one flight of one controller over one course.
 
-use super::{closure, load, load_library};
+use super::primitives::Primitives;
+use super::{closure, load};
 use crate::args::{Controller, FlyArgs};
 use crate::output::{emit, emit_json};
 use crate::summary::flight_summary;
@@ -21,10 +22,9 @@ pub fn run(args: FlyArgs) -> Result<()> {
         }
         None => None,
     };
-    let library = match (args.controller, &args.library) {
-        (Controller::Agent, Some(path)) => Some(load_library(path)?),
-        (Controller::Agent, None) => anyhow::bail!("--controller agent needs --library FILE"),
-        (Controller::Baseline, _) => None,
+    let primitives = match args.controller {
+        Controller::Agent => Some(Primitives::open(&args.library, &args.server, "--controller agent")?),
+        Controller::Baseline => None,
     };
     let mission = Mission::plan(&course, &vehicle, speed_scale, &MissionConfig::default())?;
     let options = FlightOptions {
@@ -32,10 +32,10 @@ pub fn run(args: FlyArgs) -> Result<()> {
         record_trace: trace_file.is_some(),
         ..FlightOptions::default()
     };
-    let (report, trace) = match &library {
-        Some(library) => fly(
+    let (report, trace) = match &primitives {
+        Some(primitives) => fly(
             &mission,
-            &mut AgentPilot::new(&mission, library, &closure(&args.closure)),
+            &mut AgentPilot::new(&mission, primitives.source(), &closure(&args.closure)),
             &options,
         ),
         None => fly(&mission, &mut BaselinePilot::new(&mission), &options),
@@ -48,7 +48,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     } else {
         emit(&flight_summary(&report))?;
     }
-    Ok(())
+    primitives.as_ref().map_or(Ok(()), Primitives::check)
 }
 
 fn write_trace(file: std::fs::File, rows: &[TraceRow]) -> std::io::Result<()> {

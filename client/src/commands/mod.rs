@@ -1,8 +1,13 @@
 //! One module per subcommand.
 
 mod compare;
+#[cfg(feature = "demo")]
+mod demo;
 mod fly;
+mod library;
+mod primitives;
 mod train;
+mod train_remote;
 mod tune;
 
 use crate::args::{Cli, ClosureArgs, Command, CourseArgs};
@@ -17,6 +22,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Tune(args) => tune::run(args),
         Command::Train(args) => train::run(args),
         Command::Compare(args) => compare::run(args),
+        Command::Library(args) => library::run(args),
+        #[cfg(feature = "demo")]
+        Command::Demo(args) => demo::run(args),
     }
 }
 

@@ -1,4 +1,5 @@
-//! `swoop train`: learn primitives for a training set and write the library.
+//! `swoop train`: learn primitives for a training set and write the library
+//! — here, or as a job on a swoop server (`train_remote`).
 
 use super::load_vehicle;
 use crate::args::{Catalog, TrainArgs};
@@ -27,6 +28,12 @@ struct TrainSummary {
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
+    if let Some(url) = crate::remote::server_or_env(&args.server, args.library.is_some()) {
+        return super::train_remote::run(&args, &url);
+    }
+    let Some(library_path) = args.library.clone() else {
+        anyhow::bail!("train needs --library FILE (to train here) or --server URL (to train on a server)");
+    };
     let vehicle = load_vehicle(&args.vehicle)?;
     let (name, set, mission) = match (&args.set.course, args.set.catalog) {
         (Some(course), _) => {
@@ -40,7 +47,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         (None, None) => unreachable!("clap requires --course or --catalog"),
     };
     // Fail on an unwritable path before spending the training time.
-    std::fs::write(&args.library, b"").with_context(|| format!("cannot write library {}", args.library.display()))?;
+    std::fs::write(&library_path, b"").with_context(|| format!("cannot write library {}", library_path.display()))?;
     let threads = args.threads.map_or_else(
         || std::thread::available_parallelism().map_or(1, |n| n.get()),
         |t| t as usize,
@@ -84,10 +91,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
     };
     bar.finish_and_clear();
     let wall_time_s = started.elapsed().as_secs_f64();
-    library.save(&args.library)?;
+    library.save(&library_path)?;
     let summary = TrainSummary {
         training_set: name,
-        library: args.library.display().to_string(),
+        library: library_path.display().to_string(),
         maneuvers: library.maneuvers.len(),
         episodes: library.maneuvers.iter().map(|m| m.episodes()).sum(),
         primitives: library.primitive_count(),

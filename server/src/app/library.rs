@@ -143,12 +143,14 @@ impl App {
         Ok(self.store.export().await?.to_json())
     }
 
-    pub async fn import(&self, req: &ImportInput) -> AppResult<Vec<i64>> {
+    /// Returns the ids given to the file's maneuvers (in file order) and how
+    /// many primitives they carry.
+    pub async fn import(&self, req: &ImportInput) -> AppResult<(Vec<i64>, u64)> {
         let library = Library::from_json(&req.library_json, "library_json")
             .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
         let _writes = self.library_writes.lock().await;
         let stored = self.store.import(&library, req.replace).await?;
-        let ids = stored.iter().map(|m| m.id).collect();
+        let ids: Vec<i64> = stored.iter().map(|m| m.id).collect();
         if req.replace {
             self.index.replace_all(self.store.load_all().await?);
         } else {
@@ -159,7 +161,7 @@ impl App {
             replace = req.replace,
             "library imported"
         );
-        Ok(ids)
+        Ok((ids, library.primitive_count() as u64))
     }
 
     pub async fn report_outcome(&self, req: &ReportOutcomeInput) -> AppResult<PrimitiveRecord> {

@@ -102,8 +102,7 @@ impl pb::library_service_server::LibraryService for Api {
             library_json: r.library_json,
             replace: r.replace,
         };
-        let ids = self.app.import(&input).await.map_err(status)?;
-        let primitives = self.app.stats().await.map_err(status)?.primitives;
+        let (ids, primitives) = self.app.import(&input).await.map_err(status)?;
         Ok(Response::new(pb::ImportLibraryResponse {
             maneuvers: ids.len() as u64,
             primitives,

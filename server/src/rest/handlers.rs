@@ -234,13 +234,12 @@ pub async fn import(
 ) -> ApiResult<Json<Value>> {
     let library_json = String::from_utf8(body.to_vec())
         .map_err(|e| AppError::invalid("library_json", format!("the library file is not UTF-8: {e}")))?;
-    let ids = app
+    let (ids, primitives) = app
         .import(&ImportInput {
             library_json,
             replace: q.replace,
         })
         .await?;
-    let primitives = app.stats().await?.primitives;
     Ok(Json(
         json!({ "maneuvers": ids.len(), "primitives": primitives, "maneuver_ids": ids }),
     ))

@@ -4,6 +4,7 @@ use super::set::{first_pass, later_pass, learning_config};
 use crate::app::App;
 use crate::model::{JobRecord, JobState};
 use crate::store::{ClaimedJob, ItemCommit};
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -19,6 +20,8 @@ pub struct WorkerConfig {
     /// How long a claimed job stays ours without a renewal; a job whose
     /// worker died is taken over once this has passed.
     pub lease: Duration,
+    /// Maneuvers of one job learned at once (each on its own blocking thread).
+    pub threads_per_job: usize,
 }
 
 /// The running workers; `shutdown` asks them to stop after their current
@@ -46,6 +49,7 @@ pub fn spawn_workers(app: Arc<App>, config: WorkerConfig) -> Workers {
                 app: Arc::clone(&app),
                 owner: format!("worker-{instance}-{i}"),
                 lease: config.lease,
+                threads_per_job: config.threads_per_job.max(1),
                 stop: stop.subscribe(),
             };
             tokio::spawn(worker.run())
@@ -58,6 +62,7 @@ struct Worker {
     app: Arc<App>,
     owner: String,
     lease: Duration,
+    threads_per_job: usize,
     stop: watch::Receiver<bool>,
 }
 
@@ -189,17 +194,33 @@ impl Worker {
             }
             self.app.notify_job_change();
             let run_seed = pass_seed(job.spec.seed, pass as usize);
-            for (i, (label, maneuver)) in items.iter().enumerate() {
-                let item = offset + i as u32;
-                if done.contains(&item) {
-                    continue;
+            // Up to `threads_per_job` maneuvers learn at once on the blocking
+            // pool; results are written strictly in item order, so the store
+            // (and its ids) look the same whatever the parallelism.
+            let todo: Vec<usize> = (0..items.len())
+                .filter(|i| !done.contains(&(offset + *i as u32)))
+                .collect();
+            let mut running: VecDeque<(u32, JoinHandle<swoop_core::learning::LearnedManeuver>)> = VecDeque::new();
+            let mut next = 0;
+            loop {
+                while running.len() < self.threads_per_job && next < todo.len() {
+                    let i = todo[next];
+                    next += 1;
+                    let (label, maneuver) = &items[i];
+                    let (q, m, l, c) = (Arc::clone(&quad), maneuver.clone(), label.clone(), Arc::clone(&config));
+                    let seed = maneuver_seed(run_seed, i);
+                    let handle = tokio::task::spawn_blocking(move || learn_maneuver(&q, &m, &l, &c, seed));
+                    running.push_back((offset + i as u32, handle));
                 }
+                let Some((item, handle)) = running.pop_front() else {
+                    break;
+                };
+                // Maneuvers still learning when the job stops finish in the
+                // background and are dropped: nothing of them is written.
                 if let Some(stop) = self.interrupted(job.id, lost).await? {
                     return Ok(stop);
                 }
-                let (q, m, l, c) = (Arc::clone(&quad), maneuver.clone(), label.clone(), Arc::clone(&config));
-                let seed = maneuver_seed(run_seed, i);
-                let learned = blocking(move || learn_maneuver(&q, &m, &l, &c, seed)).await?;
+                let learned = handle.await.map_err(|e| format!("learning task failed: {e}"))?;
                 let _writes = self.app.library_writes.lock().await;
                 match store
                     .commit_job_item(job.id, &self.owner, item, &learned)
