@@ -18,16 +18,30 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePo
 use std::str::FromStr;
 use std::time::Duration;
 
+// The sqlx errors are in the message, not chained as sources, so a report
+// that prints the whole chain does not say the same thing three times.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     #[error("database error: {0}")]
-    Database(#[from] sqlx::Error),
+    Database(sqlx::Error),
     #[error("database migration failed: {0}")]
-    Migration(#[from] sqlx::migrate::MigrateError),
+    Migration(sqlx::migrate::MigrateError),
     #[error("stored data is corrupt: {0}")]
     Corrupt(String),
     #[error("invalid database URL `{url}`: {message}")]
     Url { url: String, message: String },
+}
+
+impl From<sqlx::Error> for StoreError {
+    fn from(e: sqlx::Error) -> Self {
+        StoreError::Database(e)
+    }
+}
+
+impl From<sqlx::migrate::MigrateError> for StoreError {
+    fn from(e: sqlx::migrate::MigrateError) -> Self {
+        StoreError::Migration(e)
+    }
 }
 
 pub type StoreResult<T> = Result<T, StoreError>;
@@ -42,6 +56,12 @@ impl Store {
     /// Open (creating if missing) the database at `url` and apply the
     /// migrations of `migrations/`.
     pub async fn open(url: &str) -> StoreResult<Store> {
+        if !url.starts_with("sqlite:") {
+            return Err(StoreError::Url {
+                url: url.into(),
+                message: "only SQLite is supported: give sqlite://PATH (created if missing)".into(),
+            });
+        }
         let options = SqliteConnectOptions::from_str(url)
             .map_err(|e| StoreError::Url {
                 url: url.into(),
