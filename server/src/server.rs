@@ -56,6 +56,10 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<RunningServer> {
     let mut grpc_stop = stop.subscribe();
     let grpc = tokio::spawn(
         tonic::transport::Server::builder()
+            // A handler that has not answered in this time is cut off with
+            // CANCELLED; streams (WatchJob) count only until their first reply.
+            .timeout(Duration::from_secs(120))
+            .trace_fn(|req| tracing::debug_span!("grpc", method = %req.uri().path()))
             .layer(crate::grpc::metrics_layer(&app))
             .add_routes(routes)
             .serve_with_incoming_shutdown(

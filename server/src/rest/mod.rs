@@ -66,6 +66,9 @@ pub fn router(app: Arc<App>) -> Router {
         .fallback(h::not_found)
         .method_not_allowed_fallback(h::method_not_allowed)
         .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        // One span per request (method, path, status, latency at DEBUG:
+        // `SWOOP_LOG=tower_http=debug` shows them).
+        .layer(tower_http::trace::TraceLayer::new_for_http())
         .layer(metrics)
         .with_state(app)
 }
