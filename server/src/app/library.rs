@@ -10,39 +10,12 @@ use crate::index::Lookup;
 use crate::metrics::Gauges;
 use crate::model::{LibraryStats, ManeuverRecord, Page, PrimitiveRecord};
 use crate::store::ManeuverFilter;
-use serde::Serialize;
 use swoop_core::learning::{BEST, PUNISHMENT};
 use swoop_core::library::Library;
-use swoop_core::maneuver::StateDistance;
-use swoop_core::primitive::Primitive;
 
-/// The switch's answer for one state (eq 14), with what explains it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct LookupAnswer {
-    pub confident: bool,
-    pub maneuver_id: Option<i64>,
-    pub maneuver_label: Option<String>,
-    pub distance: Option<StateDistance>,
-    pub primitive_id: Option<i64>,
-    pub primitive: Option<Primitive>,
-    pub q: Option<f64>,
-    pub visits: Option<u64>,
-}
-
-impl From<Lookup> for LookupAnswer {
-    fn from(l: Lookup) -> Self {
-        LookupAnswer {
-            confident: l.confident,
-            maneuver_id: l.maneuver_id,
-            maneuver_label: l.maneuver_label,
-            distance: l.distance,
-            primitive_id: l.primitive_id,
-            primitive: l.primitive,
-            q: l.q,
-            visits: l.visits,
-        }
-    }
-}
+/// The switch's answer for one state (eq 14), with what explains it: the
+/// index's own answer.
+pub type LookupAnswer = Lookup;
 
 fn next_token<T>(items: &[T], limit: u32, id_of: impl Fn(&T) -> i64) -> String {
     match items.last() {
@@ -58,7 +31,7 @@ impl App {
         let answer = self.index.lookup(&state, &closure);
         self.metrics
             .observe_lookups(answer.confident as u64, (!answer.confident) as u64);
-        Ok(answer.into())
+        Ok(answer)
     }
 
     pub fn batch_lookup(&self, req: &BatchLookupInput) -> AppResult<Vec<LookupAnswer>> {
@@ -78,7 +51,7 @@ impl App {
             .enumerate()
             .map(|(i, s)| s.parse(&format!("states[{i}]")))
             .collect::<AppResult<Vec<_>>>()?;
-        let answers: Vec<LookupAnswer> = states.iter().map(|s| self.index.lookup(s, &closure).into()).collect();
+        let answers: Vec<LookupAnswer> = states.iter().map(|s| self.index.lookup(s, &closure)).collect();
         let confident = answers.iter().filter(|a| a.confident).count() as u64;
         self.metrics
             .observe_lookups(confident, answers.len() as u64 - confident);

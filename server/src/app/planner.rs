@@ -211,9 +211,7 @@ impl App {
             .iter()
             .map(|t| {
                 let state = Maneuver::of_turn(&mission, t).map(|m| m.state);
-                let decision = state
-                    .as_ref()
-                    .map(|s| LookupAnswer::from(self.index.lookup(s, &closure)));
+                let decision = state.as_ref().map(|s| self.index.lookup(s, &closure));
                 PlannedTurnAnswer {
                     index: t.index as u32,
                     corner_m: arr(&t.corner_m),

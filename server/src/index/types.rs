@@ -28,7 +28,8 @@ pub struct IndexedManeuver {
 }
 
 /// The answer to a lookup: same content as core's `Decision`, with store ids.
-#[derive(Debug, Clone, PartialEq)]
+/// Serialised as is in REST answers.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Lookup {
     /// ξ: an ε-close state with a qualifying positive-Q action exists.
     pub confident: bool,
