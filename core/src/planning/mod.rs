@@ -51,9 +51,9 @@ pub enum PlanError {
         expected: usize,
         got: usize,
     },
-    #[error("waypoint {index} is not finite: {}", fmt_point(.point))]
+    #[error("waypoint {index} is not finite or beyond 1e9 m: {}", fmt_point(.point))]
     NonFiniteWaypoint { index: usize, point: Vector3<f64> },
-    #[error("segment {index} duration must be finite and positive, got {value} s")]
+    #[error("segment {index} duration must be between 1e-6 and 1e7 s, got {value} s")]
     BadDuration { index: usize, value: f64 },
     #[error(
         "minimum-snap system is singular or too ill-conditioned to solve \

@@ -501,8 +501,13 @@ mod tests {
             PlanError::NonFiniteWaypoint { index: 1, .. }
         ));
         // Durations so extreme the system cannot be formed or solved.
-        assert!(matches!(e(&w, &[1e-300, 1.0]), PlanError::Singular { .. }));
-        assert!(e(&w, &[1e-300, 1.0]).to_string().contains("singular"));
+        assert!(matches!(e(&w, &[1e-300, 1.0]), PlanError::BadDuration { index: 0, .. }));
+        assert!(e(&w, &[1.0, 1e-300]).to_string().contains("between 1e-6 and 1e7 s"));
+        bad[1].y = 1e300;
+        assert!(matches!(
+            e(&bad, &[1.0, 1.0]),
+            PlanError::NonFiniteWaypoint { index: 1, .. }
+        ));
         // Repeated waypoints are fine: the vehicle just passes through.
         let repeated = vec![Vector3::zeros(), Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0)];
         assert!(min_snap(&repeated, &[1.0, 1.0]).is_ok());

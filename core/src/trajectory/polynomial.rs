@@ -58,6 +58,14 @@ pub struct PiecewisePolynomial {
 }
 
 /// Checks the inputs every trajectory constructor shares.
+/// Segment durations outside this range are refused: below a microsecond the
+/// k-th time derivative scales by T^-k and overflows f64 (snap of a 1e-300 s
+/// segment is infinite), and no flight lasts longer than the upper bound.
+pub const SEGMENT_DURATION_RANGE_S: (f64, f64) = (1e-6, 1e7);
+/// Waypoint coordinates beyond this magnitude (a million km) are refused, so
+/// every intermediate product of the solve stays finite.
+pub const MAX_COORDINATE_M: f64 = 1e9;
+
 pub(crate) fn validate(waypoints: &[Vector3<f64>], durations_s: &[f64]) -> Result<(), PlanError> {
     if waypoints.len() < 2 {
         return Err(PlanError::TooFewWaypoints(waypoints.len()));
@@ -72,14 +80,14 @@ pub(crate) fn validate(waypoints: &[Vector3<f64>], durations_s: &[f64]) -> Resul
     if let Some((index, point)) = waypoints
         .iter()
         .enumerate()
-        .find(|(_, p)| !p.iter().all(|c| c.is_finite()))
+        .find(|(_, p)| !p.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORDINATE_M))
     {
         return Err(PlanError::NonFiniteWaypoint { index, point: *point });
     }
     if let Some((index, &value)) = durations_s
         .iter()
         .enumerate()
-        .find(|(_, &d)| !(d.is_finite() && d > 0.0))
+        .find(|(_, &d)| !(SEGMENT_DURATION_RANGE_S.0..=SEGMENT_DURATION_RANGE_S.1).contains(&d))
     {
         return Err(PlanError::BadDuration { index, value });
     }
@@ -247,7 +255,7 @@ impl PiecewisePolynomial {
         if let Some((index, &value)) = durations_s
             .iter()
             .enumerate()
-            .find(|(_, &d)| !(d.is_finite() && d > 0.0))
+            .find(|(_, &d)| !(SEGMENT_DURATION_RANGE_S.0..=SEGMENT_DURATION_RANGE_S.1).contains(&d))
         {
             return Err(PlanError::BadDuration { index, value });
         }
