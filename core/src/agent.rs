@@ -19,25 +19,40 @@ struct Active {
     maneuver: Maneuver,
 }
 
-/// A vehicle further than this from a turn's entry point is not in the
-/// state the primitive was learned from (it starts at the entry point), so
-/// the switch leaves the turn to the geometric controller.
-pub const ENTRY_POSITION_TOLERANCE_M: f64 = 0.3;
+/// The agent's safety settings around a hand-over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentConfig {
+    /// A vehicle further than this from a turn's entry point is not in the
+    /// state the primitive was learned from (it starts at the entry point), so
+    /// the switch leaves the turn to the geometric controller.
+    pub entry_tolerance_m: f64,
+    /// The rollout before a hand-over simulates this long past the primitive's end.
+    pub rollout_recovery_s: f64,
+    /// Largest predicted deviation from the path the rollout accepts (a margin
+    /// under the flight's crash bound for what the prediction cannot know:
+    /// gusts, noise, the mass error).
+    pub rollout_max_deviation_m: f64,
+    /// Clearance beyond the collision radius the predicted flight must keep.
+    pub rollout_clearance_m: f64,
+}
 
-/// The rollout before a hand-over simulates this long past the primitive's end.
-pub const ROLLOUT_RECOVERY_S: f64 = 0.8;
-/// Largest predicted deviation from the path the rollout accepts (a margin
-/// under the flight's 0.5 m crash bound for what the prediction cannot know:
-/// gusts, noise, the mass error).
-pub const ROLLOUT_MAX_DEVIATION_M: f64 = 0.24;
-/// Clearance beyond the collision radius the predicted flight must keep.
-pub const ROLLOUT_CLEARANCE_M: f64 = 0.1;
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            entry_tolerance_m: 0.3,
+            rollout_recovery_s: 0.8,
+            rollout_max_deviation_m: 0.24,
+            rollout_clearance_m: 0.1,
+        }
+    }
+}
 
 #[derive(Clone)]
 pub struct AgentPilot<'a> {
     baseline: BaselinePilot,
     source: &'a dyn PrimitiveSource,
     closure: Closure,
+    config: AgentConfig,
     /// The decision of each turn, made online as the vehicle enters it: the
     /// shape comes from the nominal path, u is the vehicle's speed then
     /// (eq 8: "the state of the quadcopter right before the maneuver").
@@ -50,17 +65,36 @@ pub struct AgentPilot<'a> {
     active: Option<Active>,
 }
 
+/// Where in a rollout something happened, for the veto's explanation.
+fn phase(tau_s: f64, primitive_s: f64) -> String {
+    if tau_s < primitive_s {
+        format!("{tau_s:.2} s into the primitive")
+    } else {
+        format!("{:.2} s into the recovery", tau_s - primitive_s)
+    }
+}
+
 fn not_confident() -> Decision {
     Decision::not_confident()
 }
 
 impl<'a> AgentPilot<'a> {
     pub fn new(mission: &Mission, source: &'a dyn PrimitiveSource, closure: &Closure) -> Self {
+        Self::with_config(mission, source, closure, AgentConfig::default())
+    }
+
+    pub fn with_config(
+        mission: &Mission,
+        source: &'a dyn PrimitiveSource,
+        closure: &Closure,
+        config: AgentConfig,
+    ) -> Self {
         let maneuvers: Vec<Option<Maneuver>> = mission.turns.iter().map(|t| Maneuver::of_turn(mission, t)).collect();
         Self {
             baseline: BaselinePilot::new(mission),
             source,
             closure: *closure,
+            config,
             decisions: vec![None; maneuvers.len()],
             maneuvers,
             tracker: PathTracker::new(),
@@ -83,7 +117,7 @@ impl<'a> AgentPilot<'a> {
         query.entry_speed_mps = estimate.velocity_mps.norm();
         let mut decision = self.source.decide(&query, &self.closure);
         let offset = (estimate.position_m - m.frame.origin_m).norm();
-        if offset > ENTRY_POSITION_TOLERANCE_M {
+        if offset > self.config.entry_tolerance_m {
             decision.confident = false;
             decision.primitive = None;
             decision.veto = Some(format!("vehicle {offset:.2} m from the entry point"));
@@ -113,7 +147,7 @@ impl<'a> AgentPilot<'a> {
         let mut tracker = PathTracker::at_arc(&mission.path, turn.entry_arc_m);
         let mut state = *estimate;
         let mut cmd = nalgebra::Vector4::zeros();
-        let steps = ((duration + ROLLOUT_RECOVERY_S) / dt).round() as usize;
+        let steps = ((duration + self.config.rollout_recovery_s) / dt).round() as usize;
         for step in 0..steps {
             let tau = step as f64 * dt;
             if step % every == 0 {
@@ -124,12 +158,15 @@ impl<'a> AgentPilot<'a> {
                     pilot.track(mission, &state, &reference)
                 };
                 let (deviation, _) = tracker.update(&mission.path, &state.position_m);
-                if deviation > ROLLOUT_MAX_DEVIATION_M {
-                    return Err(format!("rollout deviates {deviation:.2} m from the path"));
+                if deviation > self.config.rollout_max_deviation_m {
+                    return Err(format!(
+                        "rollout deviates {deviation:.2} m from the path {}",
+                        phase(tau, duration)
+                    ));
                 }
             }
-            if let Some(crash) = check_crash_with_margin(mission, &state.position_m, ROLLOUT_CLEARANCE_M) {
-                return Err(format!("rollout predicts {crash}"));
+            if let Some(crash) = check_crash_with_margin(mission, &state.position_m, self.config.rollout_clearance_m) {
+                return Err(format!("rollout predicts {crash} {}", phase(tau, duration)));
             }
             state = mission
                 .quad

@@ -1,0 +1,102 @@
+//! Experiment harness for the learning issue: train courses' turns and
+//! compare agent and baseline, with settings from the environment.
+//!
+//! `cargo run --release -p swoop-core --example agent_lab -- maze racing lab`
+//! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), CLEAR / DEV / RECOV
+//! (the final agent's rollout checks; training passes ≥ 2 fly the default
+//! agent), EPDEV (episode deviation bound), ITER, PASSES, SEEDS (disturbance
+//! seeds to fly), RETUNE (search the baseline limit for these settings first),
+//! VERBOSE (per-turn decisions).
+use swoop_core::agent::{AgentConfig, AgentPilot};
+use swoop_core::course::Course;
+use swoop_core::learning::{train_course, LearningConfig};
+use swoop_core::library::Closure;
+use swoop_core::mission::{find_speed_limit, fly, BaselinePilot, FlightOptions, LimitSearch, Mission, MissionConfig};
+use swoop_core::vehicle::Vehicle;
+
+fn env(name: &str, default: f64) -> f64 {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+fn main() {
+    let courses: Vec<String> = std::env::args().skip(1).collect();
+    let mut mc = MissionConfig::default();
+    mc.planning_margin_m = env("MARGIN", mc.planning_margin_m);
+    mc.turn_rules.span_m = env("SPAN", mc.turn_rules.span_m);
+    let mut ac = AgentConfig::default();
+    ac.rollout_clearance_m = env("CLEAR", ac.rollout_clearance_m);
+    ac.rollout_max_deviation_m = env("DEV", ac.rollout_max_deviation_m);
+    ac.rollout_recovery_s = env("RECOV", ac.rollout_recovery_s);
+    let mut lc = LearningConfig::default();
+    lc.episode.max_deviation_m = env("EPDEV", lc.episode.max_deviation_m);
+    lc.iterations = env("ITER", 200.0) as usize;
+    let passes = env("PASSES", 3.0) as usize;
+    let seeds = env("SEEDS", 0.0) as u64;
+    let vehicle = Vehicle::fpv250();
+    for name in &courses {
+        let course = Course::load(name).unwrap();
+        let mut scale = Mission::default_speed_scale(&course);
+        if std::env::var("RETUNE").is_ok() {
+            let m = Mission::plan(&course, &vehicle, scale, &mc).unwrap();
+            scale = find_speed_limit(&m, &LimitSearch::default(), &FlightOptions::default())
+                .unwrap()
+                .speed_scale;
+        }
+        let m = Mission::plan(&course, &vehicle, scale, &mc).unwrap();
+        let closure = Closure::default();
+        let t0 = std::time::Instant::now();
+        let lib = train_course(&m, &lc, 0, 2, passes, &closure, &|_| {});
+        let train_s = t0.elapsed().as_secs_f64();
+        let run = |seed: Option<u64>| {
+            let o = FlightOptions {
+                seed,
+                ..FlightOptions::default()
+            };
+            let (b, _) = fly(&m, &mut BaselinePilot::new(&m), &o);
+            let (a, _) = fly(&m, &mut AgentPilot::with_config(&m, &lib, &closure, ac), &o);
+            (b, a)
+        };
+        let (b, a) = run(None);
+        let bt = b.navigation_time_s.unwrap_or(f64::NAN);
+        let at = a.navigation_time_s.unwrap_or(f64::NAN);
+        let flown = a.turns.iter().filter(|t| t.authority == "primitive").count();
+        println!(
+            "{name}: scale {scale:.3} baseline {bt:.2} agent {at:.2} impr {:.1}% flown {flown}/{} crash {:?} train {train_s:.1}s",
+            100.0 * (bt - at) / bt,
+            a.turns.len(),
+            a.crash_reason
+        );
+        if std::env::var("VERBOSE").is_ok() {
+            for (tb, ta) in b.turns.iter().zip(&a.turns) {
+                let veto = ta.decision.as_ref().and_then(|d| d.veto.clone()).unwrap_or_default();
+                println!(
+                    "  turn {:2} {:7.1}° dz {:5.2} conf {:5} {:9} {:.3} -> {:.3}  {veto}",
+                    tb.index,
+                    tb.turn_angle_deg,
+                    tb.altitude_change_m,
+                    ta.confident.unwrap_or(false),
+                    ta.authority,
+                    tb.execution_time_s.unwrap_or(f64::NAN),
+                    ta.execution_time_s.unwrap_or(f64::NAN)
+                );
+            }
+        }
+        let mut crashes = (0, 0);
+        let mut imps = Vec::new();
+        for s in 1..=seeds {
+            let (b, a) = run(Some(s));
+            crashes.0 += !b.succeeded() as u32;
+            crashes.1 += !a.succeeded() as u32;
+            if let (Some(x), Some(y)) = (b.navigation_time_s, a.navigation_time_s) {
+                imps.push(100.0 * (x - y) / x);
+            }
+            if !a.succeeded() {
+                println!("  seed {s}: agent {:?}", a.crash_reason);
+            }
+        }
+        if seeds > 0 {
+            let mean = imps.iter().sum::<f64>() / imps.len().max(1) as f64;
+            println!("  seeds 1..{seeds}: crashes b/a {:?}, mean impr {mean:.1}%", crashes);
+        }
+    }
+}
