@@ -237,7 +237,9 @@ fn train_list_show_export_import_fly_and_compare_through_a_server() {
     assert_eq!(v["completed"], true);
     for t in v["turns"].as_array().unwrap() {
         assert!(t["confident"].is_boolean(), "{t}");
-        assert!(t["decision"]["veto"].is_null(), "a lookup failed: {t}");
+        // A veto may only be the agent's own rollout, never a failed lookup.
+        let veto = t["decision"]["veto"].as_str();
+        assert!(veto.is_none_or(|v| v.starts_with("rollout ")), "a lookup failed: {t}");
         // The nearest stored state comes back even when not confident.
         assert!(t["decision"]["maneuver_label"].is_string(), "{t}");
     }

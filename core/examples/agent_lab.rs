@@ -45,7 +45,8 @@ fn main() {
         let m = Mission::plan(&course, &vehicle, scale, &mc).unwrap();
         let closure = Closure::default();
         let t0 = std::time::Instant::now();
-        let lib = train_course(&m, &lc, 0, 2, passes, &closure, &|_| {});
+        let train_seed = env("SEED", 0.0) as u64;
+        let lib = train_course(&m, &lc, train_seed, 2, passes, &closure, &|_| {});
         let train_s = t0.elapsed().as_secs_f64();
         let run = |seed: Option<u64>| {
             let o = FlightOptions {
@@ -91,7 +92,26 @@ fn main() {
                 imps.push(100.0 * (x - y) / x);
             }
             if !a.succeeded() {
-                println!("  seed {s}: agent {:?}", a.crash_reason);
+                let o = FlightOptions {
+                    seed: Some(s),
+                    record_trace: true,
+                    ..FlightOptions::default()
+                };
+                let (_, trace) = fly(&m, &mut AgentPilot::with_config(&m, &lib, &closure, ac), &o);
+                let last = trace.last().map(|r| r.t_s).unwrap_or(0.0);
+                let turn = a.turns.iter().rfind(|t| t.entry_time_s.is_some_and(|e| e <= last));
+                let since = trace
+                    .iter()
+                    .rev()
+                    .take_while(|r| r.authority == swoop_core::mission::Authority::Geometric)
+                    .count();
+                println!(
+                    "  seed {s}: agent {:?} at {last:.2}s, last turn entered {:?} ({:?}), {:.2}s since a primitive",
+                    a.crash_reason,
+                    turn.map(|t| t.index),
+                    turn.map(|t| t.authority.clone()),
+                    since as f64 * 1e-3
+                );
             }
         }
         if seeds > 0 {

@@ -34,6 +34,9 @@ pub struct AgentConfig {
     pub rollout_max_deviation_m: f64,
     /// Clearance beyond the collision radius the predicted flight must keep.
     pub rollout_clearance_m: f64,
+    /// How many turns ahead a rollout may hand over to the primitive the
+    /// switch would pick there (see [`AgentPilot::rollout`]).
+    pub rollout_lookahead_turns: usize,
 }
 
 impl Default for AgentConfig {
@@ -43,6 +46,7 @@ impl Default for AgentConfig {
             rollout_recovery_s: 0.8,
             rollout_max_deviation_m: 0.24,
             rollout_clearance_m: 0.1,
+            rollout_lookahead_turns: 1,
         }
     }
 }
@@ -64,6 +68,21 @@ pub struct AgentPilot<'a> {
     next_turn: usize,
     active: Option<Active>,
 }
+
+/// The primitive flyer for maneuver `m`, in the world frame.
+fn flyer_for(mission: &Mission, m: &Maneuver, primitive: crate::primitive::Primitive) -> PrimitiveFlyer {
+    let world_path: Vec<Vector3<f64>> = m.path_m.iter().map(|p| m.frame.to_world(p)).collect();
+    PrimitiveFlyer::new(
+        &mission.vehicle,
+        primitive,
+        m.frame.heading_rad,
+        world_path,
+        m.path_time_s.clone(),
+    )
+}
+
+/// Longest recovery a rollout simulates, however far away the next turn ends.
+pub const MAX_ROLLOUT_RECOVERY_S: f64 = 3.0;
 
 /// Where in a rollout something happened, for the veto's explanation.
 fn phase(tau_s: f64, primitive_s: f64) -> String {
@@ -129,6 +148,13 @@ impl<'a> AgentPilot<'a> {
     /// the current estimate and then the geometric controller's recovery on
     /// the shifted reference, in the real course (the learning world had no
     /// obstacles). `Err` says why the turn stays with the baseline.
+    ///
+    /// The recovery is followed through the next turn. When the vehicle
+    /// reaches the next turn's entry and `lookahead` allows, the rollout asks
+    /// the switch what it would do there, as the flight will: if that turn's
+    /// primitive passes its own rollout from the predicted state, the agent
+    /// will fly it and this rollout is done; otherwise the geometric
+    /// controller flies the next turn here too, as it would then.
     fn rollout(
         &self,
         mission: &Mission,
@@ -136,6 +162,7 @@ impl<'a> AgentPilot<'a> {
         estimate: &State,
         t_s: f64,
         flyer: &PrimitiveFlyer,
+        lookahead: usize,
     ) -> Result<(), String> {
         let mut flyer = flyer.clone();
         let turn = &mission.turns[k];
@@ -147,7 +174,18 @@ impl<'a> AgentPilot<'a> {
         let mut tracker = PathTracker::at_arc(&mission.path, turn.entry_arc_m);
         let mut state = *estimate;
         let mut cmd = nalgebra::Vector4::zeros();
-        let steps = ((duration + self.config.rollout_recovery_s) / dt).round() as usize;
+        // The recovery is followed at least through the next turn: a hand-back
+        // that leaves the vehicle a little off can still be tracked on a
+        // straight, and then swing past the bound in the next corner, where
+        // the geometric controller at its limit has no margin left.
+        let through_next_s = mission
+            .turns
+            .get(k + 1)
+            .map_or(0.0, |next| next.exit_ref_time_s - turn.exit_ref_time_s)
+            .min(MAX_ROLLOUT_RECOVERY_S);
+        let recovery_s = self.config.rollout_recovery_s.max(through_next_s);
+        let steps = ((duration + recovery_s) / dt).round() as usize;
+        let mut looked_ahead = false;
         for step in 0..steps {
             let tau = step as f64 * dt;
             if step % every == 0 {
@@ -157,7 +195,25 @@ impl<'a> AgentPilot<'a> {
                     let reference = pilot.reference(mission, t_s + tau - shift);
                     pilot.track(mission, &state, &reference)
                 };
-                let (deviation, _) = tracker.update(&mission.path, &state.position_m);
+                let (deviation, progress_m) = tracker.update(&mission.path, &state.position_m);
+                if tau >= duration && lookahead > 0 && !looked_ahead {
+                    if let Some(next) = mission.turns.get(k + 1).filter(|n| progress_m >= n.entry_arc_m) {
+                        looked_ahead = true;
+                        let midway = next.exit_arc_m - 0.5 * (next.exit_arc_m - next.entry_arc_m);
+                        let decision = self.decide(k + 1, &state);
+                        if let (Some(p), Some(m), true) =
+                            (decision.primitive, &self.maneuvers[k + 1], progress_m <= midway)
+                        {
+                            let next_flyer = flyer_for(mission, m, p);
+                            if self
+                                .rollout(mission, k + 1, &state, t_s + tau, &next_flyer, lookahead - 1)
+                                .is_ok()
+                            {
+                                return Ok(());
+                            }
+                        }
+                    }
+                }
                 if deviation > self.config.rollout_max_deviation_m {
                     return Err(format!(
                         "rollout deviates {deviation:.2} m from the path {}",
@@ -221,15 +277,8 @@ impl Pilot for AgentPilot<'_> {
             let mut decision = self.decide(k, estimate);
             let primitive = decision.primitive.clone();
             if let (Some(primitive), Some(m)) = (primitive, &self.maneuvers[k]) {
-                let world_path: Vec<Vector3<f64>> = m.path_m.iter().map(|p| m.frame.to_world(p)).collect();
-                let mut flyer = PrimitiveFlyer::new(
-                    &mission.vehicle,
-                    primitive,
-                    m.frame.heading_rad,
-                    world_path,
-                    m.path_time_s.clone(),
-                );
-                if let Err(why) = self.rollout(mission, k, estimate, t_s, &flyer) {
+                let mut flyer = flyer_for(mission, m, primitive);
+                if let Err(why) = self.rollout(mission, k, estimate, t_s, &flyer, self.config.rollout_lookahead_turns) {
                     decision.veto = Some(why);
                     self.decisions[k] = Some(decision);
                     continue;

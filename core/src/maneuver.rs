@@ -8,6 +8,7 @@
 
 use crate::bezier::{fit, Bezier3};
 use crate::mission::{Mission, Turn};
+use crate::trajectory::FlatOutput;
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -109,6 +110,31 @@ pub struct Maneuver {
     /// known (from a flight of the course); otherwise episodes start on the
     /// nominal trajectory.
     pub entry: Option<crate::dynamics::State>,
+    /// The nominal trajectory after the exit, canonical frame, one sample per
+    /// [`RECOVERY_SAMPLE_S`] from the exit's reference time: what the
+    /// geometric controller tracks once the primitive hands authority back.
+    /// Episodes fly it too, so a primitive is judged on the hand-back it
+    /// leaves behind, not only on its own span. Empty when unknown.
+    pub recovery: Vec<FlatOutput>,
+}
+
+/// Spacing of a maneuver's recovery samples: the 250 Hz control period.
+pub const RECOVERY_SAMPLE_S: f64 = 0.004;
+/// How much of the trajectory after the exit a maneuver carries: the hand-back
+/// transients the rollouts saw peaked 0.1–0.4 s after the exit.
+pub const RECOVERY_S: f64 = 0.4;
+
+impl CanonicalFrame {
+    /// A flat output (position and its derivatives) from world to canonical.
+    pub fn flat_to_local(&self, f: &FlatOutput) -> FlatOutput {
+        FlatOutput {
+            pos: self.to_local(&f.pos),
+            vel: self.vector_to_local(&f.vel),
+            acc: self.vector_to_local(&f.acc),
+            jerk: self.vector_to_local(&f.jerk),
+            snap: self.vector_to_local(&f.snap),
+        }
+    }
 }
 
 impl Maneuver {
@@ -176,6 +202,7 @@ impl Maneuver {
             path_time_s: times_s.iter().map(|t| t - t0).collect(),
             nominal_duration_s: times_s[times_s.len() - 1] - t0,
             entry: None,
+            recovery: Vec::new(),
         })
     }
 
@@ -187,8 +214,17 @@ impl Maneuver {
             .collect();
         let pts: Vec<Vector3<f64>> = inside.iter().map(|i| path.points()[*i]).collect();
         let times: Vec<f64> = inside.iter().map(|i| path.times()[*i]).collect();
-        let entry = mission.plan.trajectory.sample(*times.first()?);
-        Maneuver::from_world_path(&pts, &times, entry.vel, entry.acc)
+        let trajectory = &mission.plan.trajectory;
+        let entry = trajectory.sample(*times.first()?);
+        let mut m = Maneuver::from_world_path(&pts, &times, entry.vel, entry.acc)?;
+        let end_s = trajectory.duration_s();
+        let samples = (RECOVERY_S / RECOVERY_SAMPLE_S).round() as usize;
+        m.recovery = (0..=samples)
+            .map(|i| turn.exit_ref_time_s + i as f64 * RECOVERY_SAMPLE_S)
+            .take_while(|t| *t <= end_s)
+            .map(|t| m.frame.flat_to_local(&trajectory.sample(t)))
+            .collect();
+        Some(m)
     }
 }
 

@@ -107,3 +107,64 @@ fn the_switch_takes_the_highest_q_among_close_states() {
     assert_eq!(d.maneuver_label.as_deref(), Some("b"));
     assert_eq!(d.q, Some(0.9));
 }
+
+#[test]
+fn refining_a_prior_brings_the_flight_to_the_local_goal() {
+    use swoop_core::learning::{flatness_prior, refine_prior, run_episode, EpisodeConfig, RefineConfig};
+    let quad = Quadrotor::new(Vehicle::fpv250());
+    let episode = EpisodeConfig::default();
+    let mut improved = 0;
+    let cases = [(90.0, 0.0, 1.5), (-60.0, 1.0, 3.0), (150.0, -1.0, 1.5)];
+    for (angle, dz, u) in cases {
+        let m = turn(angle, dz, u);
+        let prior = flatness_prior(&m, 12.0, 2).expect("a prior for a synthetic turn");
+        let refined = refine_prior(&quad, &m, &prior, 12.0, &episode, &RefineConfig::default());
+        refined.validate().expect("refinement stays inside eq (9)'s bounds");
+        assert_eq!(refined.duration_s, prior.duration_s, "refinement keeps the timing");
+        let (before, after) = (
+            run_episode(&quad, &m, &prior, None, &episode),
+            run_episode(&quad, &m, &refined, None, &episode),
+        );
+        let miss = |x: &swoop_core::learning::EpisodeMeasure| x.mean_deviation_m + x.goal_deviation_m;
+        assert!(
+            miss(&after) <= miss(&before) + 1e-12,
+            "{angle}°: {before:?} → {after:?}"
+        );
+        if after.goal_deviation_m < 0.5 * before.goal_deviation_m {
+            improved += 1;
+        }
+    }
+    assert!(improved >= 2, "refinement should at least halve δ on most turns");
+}
+
+#[test]
+fn an_episode_flies_the_hand_back_and_holds_it_to_its_bound() {
+    use swoop_core::learning::{refined_priors, run_episode, EpisodeConfig, SamplerConfig};
+    let quad = Quadrotor::new(Vehicle::fpv250());
+    let m = turn(60.0, 0.0, 1.5);
+    assert!(
+        !m.recovery.is_empty(),
+        "a turn of a planned mission knows what follows its exit"
+    );
+    let p = refined_priors(&quad, &m, &SamplerConfig::default(), &EpisodeConfig::default())
+        .into_iter()
+        .next()
+        .expect("a refined prior");
+    let free = EpisodeConfig {
+        recovery_max_deviation_m: f64::INFINITY,
+        ..EpisodeConfig::default()
+    };
+    let strict = EpisodeConfig {
+        recovery_max_deviation_m: 0.0,
+        ..EpisodeConfig::default()
+    };
+    let a = run_episode(&quad, &m, &p, None, &free);
+    let b = run_episode(&quad, &m, &p, None, &strict);
+    assert!(!a.crashed, "{a:?}");
+    assert!(b.crashed, "no recovery is exactly on the path: {b:?}");
+    // The recovery does not change what eqs (12)–(13) measure.
+    assert_eq!(
+        (a.mean_deviation_m, a.goal_deviation_m),
+        (b.mean_deviation_m, b.goal_deviation_m)
+    );
+}

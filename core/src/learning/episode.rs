@@ -2,9 +2,9 @@
 //! in an obstacle-free world, and measure T, σ and δ (paper IV-B).
 
 use super::reward::EpisodeMeasure;
-use crate::control::PrimitiveFlyer;
+use crate::control::{GeometricController, PrimitiveFlyer, Reference};
 use crate::dynamics::{allocate, Environment, Quadrotor, State};
-use crate::maneuver::Maneuver;
+use crate::maneuver::{Maneuver, RECOVERY_SAMPLE_S};
 use crate::mission::{Disturbance, PathTracker};
 use crate::primitive::Primitive;
 use crate::vehicle::STANDARD_GRAVITY_MPS2;
@@ -21,6 +21,22 @@ pub struct EpisodeConfig {
     /// largest one (0.3 m, `FlightOptions::max_deviation_m`), so a primitive
     /// that cuts a corner by more than 0.2 m is punished as a crash.
     pub max_deviation_m: f64,
+    /// After the primitive, the geometric controller's recovery (when the
+    /// maneuver carries one) is flown too and must stay this close to the
+    /// path; infinite skips it.
+    #[serde(default = "default_recovery_max_deviation_m")]
+    pub recovery_max_deviation_m: f64,
+}
+
+/// The recovery bound: half the flight's 0.3 m crash bound. Measured on the
+/// maze and racing course (seed 0, 10 disturbance seeds): 0.15 m gave the
+/// shortest agent flights without a crash; 0.2–0.3 m let through primitives
+/// whose hand-back the real course's rollout then vetoes, ∞ (no recovery
+/// flown) most of all.
+pub const RECOVERY_MAX_DEVIATION_M: f64 = 0.15;
+
+fn default_recovery_max_deviation_m() -> f64 {
+    RECOVERY_MAX_DEVIATION_M
 }
 
 impl Default for EpisodeConfig {
@@ -29,6 +45,7 @@ impl Default for EpisodeConfig {
             physics_dt_s: 1e-3,
             control_every_steps: 4,
             max_deviation_m: 1.0,
+            recovery_max_deviation_m: default_recovery_max_deviation_m(),
         }
     }
 }
@@ -125,6 +142,47 @@ pub fn run_episode(
         state = sim.step(&state, &cmd, &env, dt);
     }
     let goal_deviation_m = (state.position_m - maneuver.local_goal_m()).norm();
+    // The hand-back (paper IV-C): the geometric controller takes over at the
+    // local goal and tracks the nominal trajectory on from the exit. A
+    // primitive that leaves the vehicle too fast, too slow or pointing the
+    // wrong way makes that recovery swing wide; past the recovery bound the
+    // episode is a crash. σ and δ stay those of the primitive (eqs 12–13).
+    if !crashed && config.recovery_max_deviation_m.is_finite() && !maneuver.recovery.is_empty() {
+        let controller = GeometricController::new(&quad.vehicle);
+        let mut path: Vec<Vector3<f64>> = maneuver.path_m.clone();
+        path.extend(maneuver.recovery.iter().map(|f| f.pos));
+        let mut yaw_rad = state.yaw_rad();
+        let every = config.control_every_steps;
+        let steps_per_sample = (RECOVERY_SAMPLE_S / dt).round().max(1.0) as usize;
+        let recovery_steps = (maneuver.recovery.len() - 1) * steps_per_sample;
+        for step in 0..recovery_steps {
+            let t = primitive.duration_s + step as f64 * dt;
+            if step % every == 0 {
+                let mut estimate = state;
+                if let Some(d) = disturbance.as_deref_mut() {
+                    let (dp, dv) = d.estimate_noise();
+                    estimate.position_m += dp;
+                    estimate.velocity_mps += dv;
+                }
+                let flat = maneuver.recovery[step / steps_per_sample];
+                let reference = Reference::along_travel(flat, yaw_rad);
+                yaw_rad = reference.yaw_rad;
+                cmd = allocate(&quad.vehicle, &controller.wrench(&estimate, &reference));
+                let (deviation, _, _) = tracker.nearest(&path, &state.position_m);
+                if deviation > config.recovery_max_deviation_m || !deviation.is_finite() {
+                    crashed = true;
+                    break;
+                }
+            }
+            let env = Environment {
+                external_force_n: disturbance
+                    .as_deref_mut()
+                    .map_or(Vector3::zeros(), |d| d.gust_force_n(t)),
+                ..Environment::default()
+            };
+            state = sim.step(&state, &cmd, &env, dt);
+        }
+    }
     EpisodeMeasure {
         time_s: primitive.duration_s,
         mean_deviation_m: if dev_n > 0 {

@@ -6,12 +6,18 @@
 //!   flown as fast as a randomly drawn acceleration budget allows (entering at
 //!   the entry speed), turned into roll / pitch / yaw-rate by differential
 //!   flatness and fitted with a linear or quadratic Bézier curve;
+//! * first of all, a ladder of such priors at five acceleration budgets,
+//!   each *refined* by a few Levenberg–Marquardt steps against a
+//!   disturbance-free simulation ([`super::refine`]);
 //! * a *perturbation* of the best action explored so far: Gaussian steps on
 //!   its control values and duration, sometimes changing its degree.
 //!
 //! Every value stays inside eq (9)'s bounds and Table II's duration range.
 
+use super::episode::EpisodeConfig;
+use super::refine::{refine_prior, RefineConfig};
 use crate::bezier::bernstein;
+use crate::dynamics::Quadrotor;
 use crate::maneuver::Maneuver;
 use crate::primitive::{Primitive, Profile, MAX_DURATION_S, MAX_TILT_RAD, MAX_YAW_RATE_RADPS, MIN_DURATION_S};
 use crate::vehicle::STANDARD_GRAVITY_MPS2;
@@ -31,7 +37,18 @@ pub struct SamplerConfig {
     pub tilt_step_rad: f64,
     pub yaw_rate_step_radps: f64,
     pub duration_step_fraction: f64,
+    /// Levenberg–Marquardt steps on each prior of the refined ladder (see
+    /// [`super::refine`]); 0 turns the ladder off.
+    #[serde(default = "default_refine_iterations")]
+    pub refine_iterations: usize,
 }
+
+fn default_refine_iterations() -> usize {
+    3
+}
+
+/// Acceleration budgets of the refined priors, spread over the config's range.
+pub const REFINED_LADDER_STEPS: usize = 5;
 
 impl Default for SamplerConfig {
     fn default() -> Self {
@@ -42,8 +59,41 @@ impl Default for SamplerConfig {
             tilt_step_rad: 0.05,
             yaw_rate_step_radps: 0.3,
             duration_step_fraction: 0.05,
+            refine_iterations: default_refine_iterations(),
         }
     }
+}
+
+/// The first fresh actions of a maneuver: flatness priors at
+/// [`REFINED_LADDER_STEPS`] acceleration budgets from gentle to hard, each
+/// quadratic then linear, refined against a disturbance-free simulation.
+/// Deterministic: they draw nothing from the learner's random stream.
+pub fn refined_priors(
+    quad: &Quadrotor,
+    m: &Maneuver,
+    config: &SamplerConfig,
+    episode: &EpisodeConfig,
+) -> Vec<Primitive> {
+    if config.refine_iterations == 0 {
+        return Vec::new();
+    }
+    let refine = RefineConfig {
+        iterations: config.refine_iterations,
+    };
+    let mut out = Vec::new();
+    for i in 0..REFINED_LADDER_STEPS {
+        let f = i as f64 / (REFINED_LADDER_STEPS - 1) as f64;
+        let accel = config.accel_min_mps2 + f * (config.accel_max_mps2 - config.accel_min_mps2);
+        for degree in [2, 1] {
+            if let Some(prior) = flatness_prior(m, accel, degree) {
+                let refined = refine_prior(quad, m, &prior, accel, episode, &refine);
+                if refined.validate().is_ok() {
+                    out.push(refined);
+                }
+            }
+        }
+    }
+    out
 }
 
 /// How far ahead of the path the prior's attitude is taken: the attitude
@@ -146,10 +196,16 @@ fn guide_path(m: &Maneuver) -> Vec<Vector3<f64>> {
         .collect()
 }
 
-fn timed_profiles(m: &Maneuver, accel_mps2: f64, count: usize) -> Option<FlatnessSamples> {
+/// The path the prior flies and its re-timed stamps within `accel_mps2`.
+pub(super) fn timed_guide(m: &Maneuver, accel_mps2: f64) -> Option<(Vec<Vector3<f64>>, Vec<f64>)> {
     let guide = guide_path(m);
+    let t = fast_timing(m, &guide, accel_mps2)?;
+    Some((guide, t))
+}
+
+fn timed_profiles(m: &Maneuver, accel_mps2: f64, count: usize) -> Option<FlatnessSamples> {
+    let (guide, new_t) = timed_guide(m, accel_mps2)?;
     let pts = &guide;
-    let new_t = fast_timing(m, pts, accel_mps2)?;
     let duration_s = *new_t.last().unwrap();
     if duration_s < MIN_DURATION_S {
         return None;
@@ -243,7 +299,7 @@ fn fit_profile(samples: &[f64], degree: usize, bound: f64) -> Profile {
     clamp_profile(profile, bound)
 }
 
-fn clamp_profile(p: Profile, bound: f64) -> Profile {
+pub(super) fn clamp_profile(p: Profile, bound: f64) -> Profile {
     let peak = p.max_abs();
     if peak > bound {
         Profile(p.0.iter().map(|v| v * bound / peak * 0.999_999).collect())

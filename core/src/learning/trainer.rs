@@ -4,7 +4,7 @@
 
 use super::episode::{run_episode, EpisodeConfig};
 use super::reward::RewardSpec;
-use super::sampler::{fresh_action, SamplerConfig};
+use super::sampler::{fresh_action, refined_priors, SamplerConfig};
 use crate::dynamics::Quadrotor;
 use crate::maneuver::{Maneuver, ManeuverState};
 use crate::mission::{Disturbance, DisturbanceLevel};
@@ -120,6 +120,11 @@ pub fn continue_learning(
     // badly, and a blind search of ten control values rarely lands inside
     // 0.1 m. This guides sampling only; Q stays eq (7)'s running mean.
     let mut closest: Option<(usize, f64)> = None;
+    // The refined ladder is proposed first, gentlest first; then the sampler.
+    let mut ladder = refined_priors(quad, maneuver, &config.sampler, &config.episode);
+    // Learning more on a maneuver does not propose what it already explored.
+    ladder.retain(|p| !learned.actions.iter().any(|a| &a.primitive == p));
+    ladder.reverse();
     for _ in 0..config.iterations {
         let best = learned.best();
         let explore = best.is_none() || rng.random::<f64>() < config.epsilon;
@@ -128,7 +133,10 @@ pub fn continue_learning(
                 .filter(|b| learned.actions[*b].q > 0.0)
                 .or(closest.map(|(i, _)| i))
                 .map(|b| learned.actions[b].primitive.clone());
-            let primitive = fresh_action(maneuver, base.as_ref(), &config.sampler, &mut rng);
+            let primitive = match ladder.pop() {
+                Some(refined) => refined,
+                None => fresh_action(maneuver, base.as_ref(), &config.sampler, &mut rng),
+            };
             learned.actions.push(ActionRecord {
                 primitive,
                 q: 0.0,
