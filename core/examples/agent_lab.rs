@@ -4,8 +4,8 @@
 //! `cargo run --release -p swoop-core --example agent_lab -- maze racing lab`
 //! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), CLEAR / DEV / RECOV
 //! (the final agent's rollout checks; training passes ≥ 2 fly the default
-//! agent), EPDEV (episode deviation bound), ITER, PASSES, SEEDS (disturbance
-//! seeds to fly), RETUNE (search the baseline limit for these settings first),
+//! agent), EPDEV (episode deviation bound), ITER, PASSES, SEEDS (how many disturbance
+//! seeds to fly, from SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these settings first),
 //! VERBOSE (per-turn decisions).
 use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
@@ -29,6 +29,7 @@ fn main() {
     ac.rollout_recovery_s = env("RECOV", ac.rollout_recovery_s);
     let mut lc = LearningConfig::default();
     lc.episode.max_deviation_m = env("EPDEV", lc.episode.max_deviation_m);
+    lc.episode.recovery_max_deviation_m = env("EPREC", lc.episode.recovery_max_deviation_m);
     lc.iterations = env("ITER", 200.0) as usize;
     let passes = env("PASSES", 3.0) as usize;
     let seeds = env("SEEDS", 0.0) as u64;
@@ -84,14 +85,15 @@ fn main() {
         }
         let mut crashes = (0, 0);
         let mut imps = Vec::new();
-        for s in 1..=seeds {
+        let first = env("SEED0", 1.0) as u64;
+        for s in first..first + seeds {
             let (b, a) = run(Some(s));
             crashes.0 += !b.succeeded() as u32;
             crashes.1 += !a.succeeded() as u32;
             if let (Some(x), Some(y)) = (b.navigation_time_s, a.navigation_time_s) {
                 imps.push(100.0 * (x - y) / x);
             }
-            if !a.succeeded() {
+            if !a.succeeded() && std::env::var("WHY").is_ok() {
                 let o = FlightOptions {
                     seed: Some(s),
                     record_trace: true,
@@ -116,7 +118,11 @@ fn main() {
         }
         if seeds > 0 {
             let mean = imps.iter().sum::<f64>() / imps.len().max(1) as f64;
-            println!("  seeds 1..{seeds}: crashes b/a {:?}, mean impr {mean:.1}%", crashes);
+            println!(
+                "  seeds {first}..{}: crashes b/a {:?}, mean impr {mean:.1}%",
+                first + seeds - 1,
+                crashes
+            );
         }
     }
 }

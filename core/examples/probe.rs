@@ -21,8 +21,12 @@ fn main() {
     let t0 = std::time::Instant::now();
     for (label, man) in course_turns(&m) {
         println!(
-            "{label} nominal {:.2}s u {:.2}:",
-            man.nominal_duration_s, man.state.entry_speed_mps
+            "{label} nominal {:.2}s u {:.2} entry offset {:.3} m, path {:.2} m, dz {:.2}:",
+            man.nominal_duration_s,
+            man.state.entry_speed_mps,
+            man.entry.map_or(0.0, |e| (e.position_m - man.path_m[0]).norm()),
+            man.path_m.len() as f64 * 0.01,
+            man.state.altitude_change_m()
         );
         for acc in [4.0, 8.0, 12.0, 16.0, 20.0] {
             for deg in [1, 2] {

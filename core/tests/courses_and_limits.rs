@@ -16,22 +16,9 @@ fn mission(name: &str) -> Mission {
 }
 
 /// The flights that define "completes without a crash" for the limit search:
-/// the nominal one and disturbance seeds 1–5 (`LimitSearch::default().seeds`).
+/// `LimitSearch::default()`'s scenarios (nominal, seeds, the mass corners).
 fn all_succeed(m: &Mission) -> Result<(), String> {
-    for seed in LimitSearch::default().seeds {
-        let (r, _) = fly(
-            m,
-            &mut BaselinePilot::new(m),
-            &FlightOptions {
-                seed,
-                ..FlightOptions::default()
-            },
-        );
-        if !r.succeeded() {
-            return Err(format!("seed {seed:?}: {:?}", r.crash_reason));
-        }
-    }
-    Ok(())
+    LimitSearch::default().check(m, &FlightOptions::default()).map(|_| ())
 }
 
 fn assert_at_limit(name: &str) {
@@ -107,6 +94,47 @@ fn seeded_flights_are_reproducible_and_differ_between_seeds() {
     let (c, _) = fly(&m, &mut BaselinePilot::new(&m), &opts(4));
     assert_eq!(a, b);
     assert_ne!(a.mean_deviation_m, c.mean_deviation_m);
+}
+
+#[test]
+fn a_pinned_mass_overrides_the_seeds_draw_and_the_search_flies_the_mass_corners() {
+    let m = mission("maze");
+    let run = |seed, mass_scale| {
+        fly(
+            &m,
+            &mut BaselinePilot::new(&m),
+            &FlightOptions {
+                seed,
+                mass_scale,
+                ..FlightOptions::default()
+            },
+        )
+        .0
+    };
+    assert_eq!(
+        run(None, Some(1.0)),
+        run(None, None),
+        "nominal mass is the nominal flight"
+    );
+    let heavy = run(Some(3), Some(1.05));
+    assert_ne!(heavy, run(Some(3), None));
+    assert_ne!(
+        heavy.mean_deviation_m,
+        run(None, Some(1.05)).mean_deviation_m,
+        "the seed still draws gusts"
+    );
+    let search = LimitSearch::default();
+    let masses: Vec<Option<f64>> = search.scenarios.iter().map(|s| s.mass_scale).collect();
+    assert!(
+        masses.contains(&Some(1.05)) && masses.contains(&Some(0.95)),
+        "{}",
+        search.describe()
+    );
+    assert!(
+        search.describe().starts_with("nominal; seed 1;"),
+        "{}",
+        search.describe()
+    );
 }
 
 #[test]

@@ -16,13 +16,12 @@ pub fn run(args: TuneArgs) -> Result<()> {
     let result = find_speed_limit(&mission, &search, &FlightOptions::default())?;
     let found_by = format!(
         "swoop tune --course {} --write: geometric scan from {} by x{} until the first failure, then {} bisections; \
-         a scale succeeds if the nominal flight and disturbance seeds 1-{} all complete without a crash; \
-         first failure at {:.4}",
+         a scale succeeds if all these flights complete without a crash: {}; first failure at {:.4}",
         course.name,
         search.start_scale,
         search.growth,
         search.bisections,
-        search.seeds.iter().flatten().max().copied().unwrap_or(0),
+        search.describe(),
         result.first_failure_scale
     );
     if args.write {

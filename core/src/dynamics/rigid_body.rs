@@ -64,12 +64,16 @@ type Packed = [f64; 13];
 /// The rotational state: quaternion (w, x, y, z) and body rates.
 type Rot = [f64; 7];
 
-/// `a + b * h`, element-wise.
+/// `a + b * h`, element-wise, with step `hq` for the quaternion part and
+/// `hw` for the rates.
 #[inline(always)]
-fn axpy(a: &Rot, b: &Rot, h: f64) -> Rot {
+fn axpy(a: &Rot, b: &Rot, hq: f64, hw: f64) -> Rot {
     let mut out = [0.0; 7];
-    for i in 0..7 {
-        out[i] = a[i] + b[i] * h;
+    for i in 0..4 {
+        out[i] = a[i] + b[i] * hq;
+    }
+    for i in 4..7 {
+        out[i] = a[i] + b[i] * hw;
     }
     out
 }
@@ -161,6 +165,11 @@ impl Quadrotor {
     /// and rotor contribution `r` from [`Self::rotor_accel`]; `a_ext` is
     /// gravity plus external forces per unit mass. Scalars: the innermost
     /// loop of training.
+    ///
+    /// The quaternion part comes back as 2q̇ = q ⊗ (0, ω): the caller folds
+    /// the ½ into its step sizes. Scaling by a power of two is exact (short of
+    /// subnormals), so the results are bit for bit those of halving ω here,
+    /// with one multiply fewer on each stage's dependency chain.
     #[inline(always)]
     fn derivative(&self, x: &Rot, r: &[f64; 4], a_ext: &[f64; 3]) -> (Rot, [f64; 3]) {
         let [qw, qx, qy, qz, wx, wy, wz] = *x;
@@ -169,21 +178,22 @@ impl Quadrotor {
         // O(h⁴) per stage, below RK4's own error, without a division.
         let eps = qw * qw + qx * qx + qy * qy + qz * qz - 1.0;
         let a = r[0] * (1.0 - eps);
+        // 2X·a as X·(2a): exact either way, one multiply fewer.
+        let a2 = 2.0 * a;
         let acc = [
-            2.0 * (qx * qz + qw * qy) * a + a_ext[0],
-            2.0 * (qy * qz - qw * qx) * a + a_ext[1],
+            (qx * qz + qw * qy) * a2 + a_ext[0],
+            (qy * qz - qw * qx) * a2 + a_ext[1],
             (qw * qw - qx * qx - qy * qy + qz * qz) * a + a_ext[2],
         ];
-        // q̇ = ½ q ⊗ (0, ω)
-        let (hx, hy, hz) = (0.5 * wx, 0.5 * wy, 0.5 * wz);
         // Eq (3) for a diagonal inertia: ω̇_x = M_x/I_x − (I_z − I_y)/I_x ω_y ω_z, …
         let g = &self.gyro;
         (
             [
-                -(qx * hx + qy * hy + qz * hz),
-                qw * hx + qy * hz - qz * hy,
-                qw * hy + qz * hx - qx * hz,
-                qw * hz + qx * hy - qy * hx,
+                // 2q̇ = q ⊗ (0, ω)
+                -(qx * wx + qy * wy + qz * wz),
+                qw * wx + qy * wz - qz * wy,
+                qw * wy + qz * wx - qx * wz,
+                qw * wz + qx * wy - qy * wx,
                 r[1] - g[0] * wy * wz,
                 r[2] - g[1] * wz * wx,
                 r[3] - g[2] * wx * wy,
@@ -200,7 +210,13 @@ impl Quadrotor {
     /// rigid body at the stage times 0, dt/2, dt. Exact motors are more
     /// accurate than RK4 of them, and take the rotors off the stages'
     /// dependency chain (one step is the innermost loop of training).
-    #[inline]
+    // Always inlined: as a call (plain #[inline] was not taken in the
+    // benchmark's loop), the 136-byte State came back through a return slot
+    // and was copied on with two memcpy calls per step, whose wide loads also
+    // defeat store forwarding from the step's stores; inlined, the step
+    // writes straight into the caller's state (~100 → ~78 ns, bit-identical).
+    // There are only a handful of call sites.
+    #[inline(always)]
     pub fn step(&self, state: &State, rotor_cmd_radps: &Vector4<f64>, env: &Environment, dt_s: f64) -> State {
         let (e_half, e_full) = if dt_s == self.motor_decay.0 {
             (self.motor_decay.1, self.motor_decay.2)
@@ -237,18 +253,24 @@ impl Quadrotor {
         let w = &state.body_rate_radps;
         let x = [q.w, q.i, q.j, q.k, w.x, w.y, w.z];
         let h = dt_s;
+        // The k's quaternion parts are 2q̇ (see `derivative`): their steps are halved.
+        let (h2, h4) = (0.5 * h, 0.25 * h);
         let (k1, a1) = self.derivative(&x, &r0, &a_ext);
-        let (k2, a2) = self.derivative(&axpy(&x, &k1, 0.5 * h), &r_mid, &a_ext);
-        let (k3, a3) = self.derivative(&axpy(&x, &k2, 0.5 * h), &r_mid, &a_ext);
-        let (k4, a4) = self.derivative(&axpy(&x, &k3, h), &r_end, &a_ext);
+        let (k2, a2) = self.derivative(&axpy(&x, &k1, h4, h2), &r_mid, &a_ext);
+        let (k3, a3) = self.derivative(&axpy(&x, &k2, h4, h2), &r_mid, &a_ext);
+        let (k4, a4) = self.derivative(&axpy(&x, &k3, h2, h), &r_end, &a_ext);
         let h6 = h / 6.0;
+        let h12 = 0.5 * h6;
         let mut next = [0.0; 13];
         for i in 0..3 {
             let (p, v) = (state.position_m[i], state.velocity_mps[i]);
             next[i] = p + h * v + h * h6 * (a1[i] + a2[i] + a3[i]);
             next[3 + i] = v + h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i]);
         }
-        for i in 0..7 {
+        for i in 0..4 {
+            next[6 + i] = x[i] + h12 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+        }
+        for i in 4..7 {
             next[6 + i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
         State::unpack(&next, &o_end)

@@ -28,6 +28,10 @@ pub struct FlightOptions {
     pub timeout_margin_s: f64,
     /// Seeded disturbances; `None` flies the nominal, disturbance-free case.
     pub seed: Option<u64>,
+    /// Pins the simulated airframe's true mass to nominal × this, in place of
+    /// the seed's draw (the controller still assumes the nominal mass): how
+    /// the limit search flies the corners of the disturbance model.
+    pub mass_scale: Option<f64>,
     pub disturbance: DisturbanceLevel,
     /// Record one [`TraceRow`] per physics step.
     pub record_trace: bool,
@@ -42,6 +46,7 @@ impl Default for FlightOptions {
             max_deviation_m: 0.3,
             timeout_margin_s: 10.0,
             seed: None,
+            mass_scale: None,
             disturbance: DisturbanceLevel::default(),
             record_trace: false,
         }
@@ -129,10 +134,13 @@ pub fn check_crash_with_margin(mission: &Mission, p: &Vector3<f64>, margin_m: f6
 pub fn fly(mission: &Mission, pilot: &mut dyn Pilot, options: &FlightOptions) -> (FlightReport, Vec<TraceRow>) {
     let mut disturbance = options.seed.map(|s| Disturbance::new(s, options.disturbance));
     // The simulated airframe may differ from the one the controller assumes.
-    let sim = match &disturbance {
-        Some(d) => {
+    if let (Some(d), Some(k)) = (disturbance.as_mut(), options.mass_scale) {
+        d.mass_scale = k;
+    }
+    let sim = match options.mass_scale.or(disturbance.as_ref().map(|d| d.mass_scale)) {
+        Some(k) => {
             let mut v = mission.vehicle.clone();
-            v.mass_kg *= d.mass_scale;
+            v.mass_kg *= k;
             Quadrotor::new(v)
         }
         None => mission.quad.clone(),

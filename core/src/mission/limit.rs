@@ -1,6 +1,7 @@
 //! Finding the baseline's limit (paper V-B): the fastest speed scale at which
 //! the geometric controller still completes the course without a crash.
 
+use super::disturbance::DisturbanceLevel;
 use super::flight::{fly, FlightOptions};
 use super::pilot::BaselinePilot;
 use super::setup::{Mission, MissionError};
@@ -16,10 +17,64 @@ pub struct LimitSearch {
     pub bisections: usize,
     /// Stop scanning here even if the baseline still succeeds.
     pub max_scale: f64,
-    /// A scale succeeds only if every one of these flights does: the nominal
-    /// flight (`None`) and seeded disturbed ones. A limit that one gust or a
-    /// few millimetres of sensor noise breaks is not one to compare against.
-    pub seeds: Vec<Option<u64>>,
+    /// A scale succeeds only if every one of these flights does. A limit that
+    /// one gust or a few millimetres of sensor noise breaks is not one to
+    /// compare against.
+    pub scenarios: Vec<Scenario>,
+}
+
+/// One flight of the limit search.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Scenario {
+    /// Disturbance seed; `None` is the nominal flight.
+    pub seed: Option<u64>,
+    /// The airframe's true mass, pinned (see [`FlightOptions::mass_scale`]).
+    pub mass_scale: Option<f64>,
+}
+
+impl Scenario {
+    pub fn options(&self, base: &FlightOptions) -> FlightOptions {
+        FlightOptions {
+            seed: self.seed,
+            mass_scale: self.mass_scale,
+            ..base.clone()
+        }
+    }
+}
+
+impl std::fmt::Display for Scenario {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.seed {
+            Some(s) => write!(f, "seed {s}")?,
+            None => write!(f, "nominal")?,
+        }
+        if let Some(k) = self.mass_scale {
+            write!(f, ", mass {:+.0}%", (k - 1.0) * 100.0)?;
+        }
+        Ok(())
+    }
+}
+
+/// The default scenarios: the nominal flight, seeds 1–5, and the two corners
+/// of the disturbance model's mass error (±`mass_fraction`), the heavy one
+/// with three seeds' gusts and noise. Seeds 1–5 alone left the limit where
+/// 9% (maze) and 12% (racing) of other seeds crashed — every one of them a
+/// seed that drew a mass 4–5% heavy; the corners are what a random handful
+/// of seeds misses.
+pub fn default_scenarios(level: &DisturbanceLevel) -> Vec<Scenario> {
+    let plain = |seed| Scenario { seed, mass_scale: None };
+    let heavy = Some(1.0 + level.mass_fraction);
+    let light = Some(1.0 - level.mass_fraction);
+    let mut out: Vec<Scenario> = std::iter::once(None).chain((1..=5).map(Some)).map(plain).collect();
+    out.extend((1..=3).map(|s| Scenario {
+        seed: Some(s),
+        mass_scale: heavy,
+    }));
+    out.push(Scenario {
+        seed: Some(1),
+        mass_scale: light,
+    });
+    out
 }
 
 impl Default for LimitSearch {
@@ -29,8 +84,37 @@ impl Default for LimitSearch {
             growth: 1.1,
             bisections: 7,
             max_scale: 20.0,
-            seeds: std::iter::once(None).chain((1..=5).map(Some)).collect(),
+            scenarios: default_scenarios(&DisturbanceLevel::default()),
         }
+    }
+}
+
+impl LimitSearch {
+    /// What a scale must survive, in words (for the course file and RESULTS).
+    pub fn describe(&self) -> String {
+        let list: Vec<String> = self.scenarios.iter().map(|s| s.to_string()).collect();
+        list.join("; ")
+    }
+
+    /// `Err` names the first scenario in which the baseline does not
+    /// complete `mission` without a crash; `Ok` carries the nominal flight's
+    /// navigation time.
+    pub fn check(&self, mission: &Mission, options: &FlightOptions) -> Result<Option<f64>, String> {
+        let mut nominal = None;
+        for scenario in &self.scenarios {
+            let (report, _) = fly(mission, &mut BaselinePilot::new(mission), &scenario.options(options));
+            if scenario.seed.is_none() && scenario.mass_scale.is_none() {
+                nominal = report.navigation_time_s;
+            }
+            if !report.succeeded() {
+                let why = report
+                    .crash_reason
+                    .clone()
+                    .unwrap_or_else(|| "did not reach the goal".into());
+                return Err(format!("{scenario}: {why}"));
+            }
+        }
+        Ok(nominal)
     }
 }
 
@@ -98,39 +182,14 @@ pub fn find_speed_limit(
     let mut trials = Vec::new();
     let attempt = |scale: f64, trials: &mut Vec<Trial>| -> Result<bool, MissionError> {
         let m = mission.at_speed_scale(scale)?;
-        let mut nominal = None;
-        let mut failure = None;
-        for seed in &search.seeds {
-            let (report, _) = fly(
-                &m,
-                &mut BaselinePilot::new(&m),
-                &FlightOptions {
-                    seed: *seed,
-                    ..options.clone()
-                },
-            );
-            if seed.is_none() {
-                nominal = report.navigation_time_s;
-            }
-            if !report.succeeded() {
-                let why = report
-                    .crash_reason
-                    .clone()
-                    .unwrap_or_else(|| "did not reach the goal".into());
-                failure = Some(match seed {
-                    Some(s) => format!("seed {s}: {why}"),
-                    None => why,
-                });
-                break;
-            }
-        }
+        let outcome = search.check(&m, options);
         trials.push(Trial {
             speed_scale: scale,
-            succeeded: failure.is_none(),
-            navigation_time_s: nominal,
-            crash_reason: failure.clone(),
+            succeeded: outcome.is_ok(),
+            navigation_time_s: outcome.as_ref().ok().copied().flatten(),
+            crash_reason: outcome.as_ref().err().cloned(),
         });
-        Ok(failure.is_none())
+        Ok(outcome.is_ok())
     };
     let mut lo = search.start_scale;
     if !attempt(lo, &mut trials)? {

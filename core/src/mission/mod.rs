@@ -13,7 +13,7 @@ mod turns;
 
 pub use disturbance::{Disturbance, DisturbanceLevel};
 pub use flight::{check_crash, check_crash_with_margin, fly, FlightOptions, TraceRow};
-pub use limit::{find_speed_limit, LimitSearch, LimitSearchResult};
+pub use limit::{default_scenarios, find_speed_limit, LimitSearch, LimitSearchResult, Scenario};
 pub use path::{NominalPath, PathTracker, PATH_SPACING_M};
 pub use pilot::{Authority, BaselinePilot, Command, Pilot};
 pub use report::{CrashReason, FlightReport, TurnReport};
