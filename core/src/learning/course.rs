@@ -68,8 +68,11 @@ pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass:
             continue;
         };
         let m = m.entered_as(&row.state);
-        // Only states the library cannot fly yet are worth learning.
-        if !library.decide(&m.state, closure).confident {
+        // Only states the library cannot fly yet are worth learning: those it
+        // is not confident about, and those whose primitive the agent's
+        // rollout vetoed from the state it really arrived in.
+        let vetoed = seen.decision.as_ref().is_some_and(|d| d.confident && d.veto.is_some());
+        if vetoed || !library.decide(&m.state, closure).confident {
             fresh.push((
                 format!("{} turn {} (pass {})", mission.course.name, turn.index, pass),
                 m,
