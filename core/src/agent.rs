@@ -37,6 +37,10 @@ pub struct AgentConfig {
     /// How many turns ahead a rollout may hand over to the primitive the
     /// switch would pick there (see [`AgentPilot::rollout`]).
     pub rollout_lookahead_turns: usize,
+    /// How many of the switch's candidates (best Q first) a turn may try when
+    /// the rollout vetoes the best: a primitive a little slower that keeps
+    /// clear of the wall still beats handing the turn to the baseline.
+    pub rollout_candidates: usize,
 }
 
 impl Default for AgentConfig {
@@ -47,6 +51,7 @@ impl Default for AgentConfig {
             rollout_max_deviation_m: 0.24,
             rollout_clearance_m: 0.1,
             rollout_lookahead_turns: 1,
+            rollout_candidates: 4,
         }
     }
 }
@@ -127,21 +132,68 @@ impl<'a> AgentPilot<'a> {
         &self.decisions
     }
 
-    /// The switch at turn `k`, for a vehicle in `estimate` at its entry.
-    fn decide(&self, k: usize, estimate: &State) -> Decision {
+    /// The switch at turn `k`, for a vehicle in `estimate` at its entry: its
+    /// choice first, then up to `rollout_candidates − 1` fallbacks.
+    fn decide(&self, k: usize, estimate: &State) -> Vec<Decision> {
         let Some(m) = &self.maneuvers[k] else {
-            return not_confident();
+            return vec![not_confident()];
         };
         let mut query = m.state.clone();
         query.entry_speed_mps = estimate.velocity_mps.norm();
-        let mut decision = self.source.decide(&query, &self.closure);
+        let mut ranked = self
+            .source
+            .decide_ranked(&query, &self.closure, self.config.rollout_candidates.max(1));
         let offset = (estimate.position_m - m.frame.origin_m).norm();
-        if offset > self.config.entry_tolerance_m {
-            decision.confident = false;
-            decision.primitive = None;
-            decision.veto = Some(format!("vehicle {offset:.2} m from the entry point"));
+        if offset > self.config.entry_tolerance_m || ranked.is_empty() {
+            let mut decision = ranked.into_iter().next().unwrap_or_else(not_confident);
+            if offset > self.config.entry_tolerance_m {
+                decision.confident = false;
+                decision.primitive = None;
+                decision.veto = Some(format!("vehicle {offset:.2} m from the entry point"));
+            }
+            ranked = vec![decision];
         }
-        decision
+        ranked
+    }
+
+    /// The first of turn `k`'s candidates whose rollout passes, with its
+    /// flyer; otherwise the switch's choice with the veto of each candidate.
+    fn choose(
+        &self,
+        mission: &Mission,
+        k: usize,
+        estimate: &State,
+        t_s: f64,
+        lookahead: usize,
+    ) -> (Decision, Option<PrimitiveFlyer>) {
+        let mut ranked = self.decide(k, estimate).into_iter();
+        let first = ranked.next().unwrap_or_else(not_confident);
+        let Some(m) = &self.maneuvers[k] else {
+            return (first, None);
+        };
+        let mut vetoes = Vec::new();
+        for decision in std::iter::once(first.clone()).chain(ranked) {
+            let Some(primitive) = decision.primitive.clone() else {
+                break;
+            };
+            let flyer = flyer_for(mission, m, primitive);
+            match self.rollout(mission, k, estimate, t_s, &flyer, lookahead) {
+                Ok(()) => return (decision, Some(flyer)),
+                Err(why) => vetoes.push(why),
+            }
+        }
+        let mut decision = first;
+        if let Some(why) = vetoes.first() {
+            decision.veto = Some(match vetoes.len() {
+                1 => why.clone(),
+                n => format!(
+                    "{why} (and {} other candidate{} vetoed)",
+                    n - 1,
+                    if n == 2 { "" } else { "s" }
+                ),
+            });
+        }
+        (decision, None)
     }
 
     /// The safety check before taking authority: simulate the primitive from
@@ -200,17 +252,13 @@ impl<'a> AgentPilot<'a> {
                     if let Some(next) = mission.turns.get(k + 1).filter(|n| progress_m >= n.entry_arc_m) {
                         looked_ahead = true;
                         let midway = next.exit_arc_m - 0.5 * (next.exit_arc_m - next.entry_arc_m);
-                        let decision = self.decide(k + 1, &state);
-                        if let (Some(p), Some(m), true) =
-                            (decision.primitive, &self.maneuvers[k + 1], progress_m <= midway)
+                        if progress_m <= midway
+                            && self
+                                .choose(mission, k + 1, &state, t_s + tau, lookahead - 1)
+                                .1
+                                .is_some()
                         {
-                            let next_flyer = flyer_for(mission, m, p);
-                            if self
-                                .rollout(mission, k + 1, &state, t_s + tau, &next_flyer, lookahead - 1)
-                                .is_ok()
-                            {
-                                return Ok(());
-                            }
+                            return Ok(());
                         }
                     }
                 }
@@ -274,16 +322,9 @@ impl Pilot for AgentPilot<'_> {
             if progress_m > turn.exit_arc_m - 0.5 * (turn.exit_arc_m - turn.entry_arc_m) {
                 continue;
             }
-            let mut decision = self.decide(k, estimate);
-            let primitive = decision.primitive.clone();
-            if let (Some(primitive), Some(m)) = (primitive, &self.maneuvers[k]) {
-                let mut flyer = flyer_for(mission, m, primitive);
-                if let Err(why) = self.rollout(mission, k, estimate, t_s, &flyer, self.config.rollout_lookahead_turns) {
-                    decision.veto = Some(why);
-                    self.decisions[k] = Some(decision);
-                    continue;
-                }
-                self.decisions[k] = Some(decision);
+            let (decision, flyer) = self.choose(mission, k, estimate, t_s, self.config.rollout_lookahead_turns);
+            self.decisions[k] = Some(decision);
+            if let (Some(mut flyer), Some(m)) = (flyer, &self.maneuvers[k]) {
                 let wrench = flyer.wrench(0.0, estimate);
                 let reference_m = m.frame.to_world(&Vector3::zeros());
                 self.active = Some(Active {
@@ -298,7 +339,6 @@ impl Pilot for AgentPilot<'_> {
                     authority: Authority::Primitive,
                 };
             }
-            self.decisions[k] = Some(decision);
         }
         let reference = self.baseline.reference(mission, t_s - self.shift_s);
         Command {

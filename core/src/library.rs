@@ -117,6 +117,16 @@ impl Decision {
 /// here and, in the service, by the server's index and its remote client.
 pub trait PrimitiveSource {
     fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision;
+
+    /// The switch's choice followed by the next-best candidates (distinct
+    /// ε-close positive-Q actions, by falling Q), at most `limit` in all: what
+    /// the agent falls back on when its safety rollout vetoes the best one.
+    /// The first entry is always [`PrimitiveSource::decide`]'s answer; a
+    /// source that cannot rank answers with that alone.
+    fn decide_ranked(&self, state: &ManeuverState, closure: &Closure, limit: usize) -> Vec<Decision> {
+        let _ = limit;
+        vec![self.decide(state, closure)]
+    }
 }
 
 impl Library {
@@ -188,13 +198,25 @@ impl Library {
     }
 }
 
-impl PrimitiveSource for Library {
-    /// Brute force over every stored state: the definition the service's
-    /// index must reproduce. Among ε-close states, the positive-Q action with
-    /// the highest Q wins (ties: the closer state, then the earlier one).
-    fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision {
-        let mut best: Option<(usize, usize, StateDistance)> = None;
-        let mut nearest: Option<(usize, StateDistance)> = None;
+/// A stored action (maneuver position, action position) and its state's distance.
+type Candidate = (usize, usize, StateDistance);
+/// A stored maneuver's position and its state's distance.
+type Nearest = (usize, StateDistance);
+
+impl Library {
+    /// The switch's pick (eq 14) among the ε-close positive-Q (and swift,
+    /// when the closure asks) actions not in `taken`: scanned in storage
+    /// order, an action replaces the best only when strictly better (higher
+    /// Q, or equal Q and a closer state) — the service's index resolves every
+    /// tie, and an odd value such as a NaN Q, the same way.
+    fn pick(
+        &self,
+        state: &ManeuverState,
+        closure: &Closure,
+        taken: &[(usize, usize)],
+    ) -> (Option<Candidate>, Option<Nearest>) {
+        let mut best: Option<Candidate> = None;
+        let mut nearest: Option<Nearest> = None;
         for (i, m) in self.maneuvers.iter().enumerate() {
             let d = state.distance(&m.state, closure.samples);
             if nearest.is_none_or(|(_, n)| d.dlambda_m < n.dlambda_m) {
@@ -205,7 +227,7 @@ impl PrimitiveSource for Library {
             }
             for (j, a) in m.actions.iter().enumerate() {
                 let swift = !closure.require_speedup || a.primitive.duration_s < m.nominal_duration_s;
-                if a.q <= 0.0 || !swift {
+                if a.q <= 0.0 || !swift || taken.contains(&(i, j)) {
                     continue;
                 }
                 let better = match best {
@@ -220,22 +242,38 @@ impl PrimitiveSource for Library {
                 }
             }
         }
-        match best {
-            Some((i, j, d)) => {
-                let m = &self.maneuvers[i];
-                let a = &m.actions[j];
-                Decision {
-                    confident: true,
-                    maneuver_index: Some(i),
-                    maneuver_label: Some(m.label.clone()),
-                    distance: Some(d),
-                    q: Some(a.q),
-                    visits: Some(a.visits),
-                    primitive: Some(a.primitive.clone()),
-                    veto: None,
-                }
-            }
-            None => Decision {
+        (best, nearest)
+    }
+
+    fn confident_decision(&self, (i, j, d): Candidate) -> Decision {
+        let m = &self.maneuvers[i];
+        let a = &m.actions[j];
+        Decision {
+            confident: true,
+            maneuver_index: Some(i),
+            maneuver_label: Some(m.label.clone()),
+            distance: Some(d),
+            q: Some(a.q),
+            visits: Some(a.visits),
+            primitive: Some(a.primitive.clone()),
+            veto: None,
+        }
+    }
+}
+
+impl PrimitiveSource for Library {
+    /// Brute force over every stored state: the definition the service's
+    /// index must reproduce. Among ε-close states, the positive-Q action with
+    /// the highest Q wins (ties: the closer state, then the earlier one).
+    fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision {
+        self.decide_ranked(state, closure, 1).remove(0)
+    }
+
+    /// The choice, then the choice among what is left, and so on.
+    fn decide_ranked(&self, state: &ManeuverState, closure: &Closure, limit: usize) -> Vec<Decision> {
+        let (first, nearest) = self.pick(state, closure, &[]);
+        let Some(first) = first else {
+            return vec![Decision {
                 confident: false,
                 maneuver_index: nearest.map(|(i, _)| i),
                 maneuver_label: nearest.map(|(i, _)| self.maneuvers[i].label.clone()),
@@ -244,7 +282,17 @@ impl PrimitiveSource for Library {
                 visits: None,
                 primitive: None,
                 veto: None,
-            },
+            }];
+        };
+        let mut taken = vec![(first.0, first.1)];
+        let mut ranked = vec![self.confident_decision(first)];
+        while ranked.len() < limit {
+            let Some(next) = self.pick(state, closure, &taken).0 else {
+                break;
+            };
+            taken.push((next.0, next.1));
+            ranked.push(self.confident_decision(next));
         }
+        ranked
     }
 }

@@ -1,9 +1,12 @@
-//! The agent in a course: with nothing learned it is the baseline, and a
-//! primitive that would hit a wall is vetoed before it gets authority.
+//! The agent in a course: with nothing learned it is the baseline, a
+//! primitive that would hit a wall is vetoed before it gets authority, and
+//! then the next-best candidate is tried.
 
-use swoop_core::agent::AgentPilot;
+use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
-use swoop_core::learning::{course_turns, ActionRecord, LearnedManeuver};
+use swoop_core::learning::{
+    course_turns, flatness_prior, refine_prior, ActionRecord, EpisodeConfig, LearnedManeuver, RefineConfig,
+};
 use swoop_core::library::{Closure, Library};
 use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig};
 use swoop_core::primitive::{Primitive, Profile};
@@ -35,12 +38,100 @@ fn with_an_empty_library_the_agent_flies_exactly_the_baseline() {
         .all(|t| t.confident == Some(false) && t.authority == "geometric"));
 }
 
+/// A primitive that ignores the turn: level and straight for most of its nominal time.
+fn straight_on(nominal_duration_s: f64) -> Primitive {
+    Primitive {
+        duration_s: 0.9 * nominal_duration_s,
+        roll_rad: Profile(vec![0.0, 0.0]),
+        pitch_rad: Profile(vec![0.0, 0.0]),
+        yaw_rate_radps: Profile(vec![0.0, 0.0]),
+    }
+}
+
+#[test]
+fn when_the_best_primitive_is_vetoed_the_next_best_candidate_flies_the_turn() {
+    let m = maze();
+    // Each turn: the straight-on primitive at Q 2 (the switch's choice, which
+    // the rollout must veto) and a refined flatness prior at Q 1.
+    let library = Library {
+        maneuvers: course_turns(&m)
+            .into_iter()
+            .map(|(label, man)| {
+                let mut actions = vec![ActionRecord {
+                    primitive: straight_on(man.nominal_duration_s),
+                    q: 2.0,
+                    visits: 1,
+                }];
+                if let Some(prior) = flatness_prior(&man, 8.0, 2) {
+                    let refined = refine_prior(
+                        &m.quad,
+                        &man,
+                        &prior,
+                        8.0,
+                        &EpisodeConfig::default(),
+                        &RefineConfig { iterations: 3 },
+                    );
+                    actions.push(ActionRecord {
+                        primitive: refined,
+                        q: 1.0,
+                        visits: 1,
+                    });
+                }
+                LearnedManeuver {
+                    label,
+                    state: man.state.clone(),
+                    nominal_duration_s: man.nominal_duration_s,
+                    actions,
+                }
+            })
+            .collect(),
+    };
+    let closure = Closure::default();
+    let fly_with = |candidates: usize| {
+        let config = AgentConfig {
+            rollout_candidates: candidates,
+            ..AgentConfig::default()
+        };
+        fly(
+            &m,
+            &mut AgentPilot::with_config(&m, &library, &closure, config),
+            &FlightOptions::default(),
+        )
+        .0
+    };
+    // Q 1 flies a turn only once Q 2 has been vetoed there.
+    let fallbacks = |report: &swoop_core::mission::FlightReport| {
+        report
+            .turns
+            .iter()
+            .filter(|t| t.authority == "primitive" && t.decision.as_ref().is_some_and(|d| d.q == Some(1.0)))
+            .count()
+    };
+    let only_best = fly_with(1);
+    let with_fallback = fly_with(2);
+    assert!(only_best.succeeded() && with_fallback.succeeded());
+    assert_eq!(fallbacks(&only_best), 0);
+    assert!(
+        fallbacks(&with_fallback) >= 1,
+        "no turn flown by the next-best candidate: {:?}",
+        with_fallback
+            .turns
+            .iter()
+            .map(|t| t.decision.as_ref().and_then(|d| d.veto.clone()))
+            .collect::<Vec<_>>()
+    );
+    assert!(with_fallback
+        .turns
+        .iter()
+        .filter(|t| t.authority == "primitive")
+        .all(|t| t.decision.as_ref().is_some_and(|d| d.veto.is_none())));
+}
+
 #[test]
 fn a_confident_primitive_that_would_crash_is_vetoed_and_the_flight_is_safe() {
     let m = maze();
-    // Every turn "learned" with a primitive that ignores it: fly level and
-    // straight for most of the turn's nominal time. Q is positive, so the
-    // switch is confident; the rollout must see it run into the maze.
+    // Every turn "learned" with a primitive that ignores it. Q is positive,
+    // so the switch is confident; the rollout must see it run into the maze.
     let library = Library {
         maneuvers: course_turns(&m)
             .into_iter()
@@ -49,12 +140,7 @@ fn a_confident_primitive_that_would_crash_is_vetoed_and_the_flight_is_safe() {
                 state: man.state.clone(),
                 nominal_duration_s: man.nominal_duration_s,
                 actions: vec![ActionRecord {
-                    primitive: Primitive {
-                        duration_s: 0.9 * man.nominal_duration_s,
-                        roll_rad: Profile(vec![0.0, 0.0]),
-                        pitch_rad: Profile(vec![0.0, 0.0]),
-                        yaw_rate_radps: Profile(vec![0.0, 0.0]),
-                    },
+                    primitive: straight_on(man.nominal_duration_s),
                     q: 1.0,
                     visits: 1,
                 }],

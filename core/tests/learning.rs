@@ -106,6 +106,25 @@ fn the_switch_takes_the_highest_q_among_close_states() {
     let d = lib.decide(&m.state, &Closure::default());
     assert_eq!(d.maneuver_label.as_deref(), Some("b"));
     assert_eq!(d.q, Some(0.9));
+
+    // Ranked: the choice first, then by falling Q, each action once; the
+    // equal-Q actions of `a` keep storage order; never more than asked.
+    let ranked = lib.decide_ranked(&m.state, &Closure::default(), 4);
+    assert_eq!(ranked[0], d);
+    assert_eq!(ranked.len(), 4.min(lib.primitive_count()));
+    let qs: Vec<f64> = ranked.iter().map(|r| r.q.unwrap()).collect();
+    assert!(qs.windows(2).all(|w| w[0] >= w[1]), "{qs:?}");
+    assert_eq!(qs[1], 0.5);
+    assert_eq!(ranked[1].maneuver_label.as_deref(), Some("a"));
+    assert_eq!(
+        ranked[1].primitive.as_ref(),
+        Some(&lib.maneuvers[0].actions[0].primitive)
+    );
+    assert!(ranked.iter().all(|r| r.confident));
+    // Nothing close: one not-confident answer, however many were asked for.
+    let unlike = lib.decide_ranked(&turn(150.0, 1.0, 1.5).state, &Closure::default(), 4);
+    assert_eq!(unlike.len(), 1);
+    assert!(!unlike[0].confident);
 }
 
 #[test]

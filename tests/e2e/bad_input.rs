@@ -65,6 +65,7 @@ fn lookup(s: pb::ManeuverState, closure: Option<pb::Closure>) -> pb::LookupReque
     pb::LookupRequest {
         state: Some(s),
         closure,
+        alternatives: 0,
     }
 }
 
@@ -202,6 +203,9 @@ async fn bad_input_over_grpc() {
         let r = lib.lookup(lookup(good_state(), Some(*c))).await;
         invalid(r, field, &format!("Lookup with {c:?}"));
     }
+    let mut too_many = lookup(good_state(), None);
+    too_many.alternatives = 9;
+    invalid(lib.lookup(too_many).await, "alternatives", "Lookup with 9 alternatives");
     let r = lib.batch_lookup(pb::BatchLookupRequest::default()).await;
     invalid(r, "states", "BatchLookup of nothing");
     let r = lib
@@ -812,6 +816,14 @@ async fn bad_input_over_rest() {
         (
             format!("{{\"state\": {}, \"closure\": {{\"epsilon\": 1}}}}", st("1", &shape)),
             Some("closure.epsilon"),
+        ),
+        (
+            format!("{{\"state\": {}, \"alternatives\": 9}}", st("1", &shape)),
+            Some("alternatives"),
+        ),
+        (
+            format!("{{\"state\": {}, \"alternatives\": -1}}", st("1", &shape)),
+            Some("alternatives"),
         ),
     ];
     for (body, field) in &lookups {

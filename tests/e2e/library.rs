@@ -36,6 +36,7 @@ async fn lookup_grpc(server: &Server, state: &pb::ManeuverState) -> pb::LookupRe
         .lookup(pb::LookupRequest {
             state: Some(state.clone()),
             closure: None,
+            ..Default::default()
         })
         .await
         .expect("Lookup")
@@ -168,6 +169,35 @@ async fn lookup_trained_and_untrained_states_on_both_transports() {
     let d = lookup_grpc(&server, &far).await.distance.unwrap();
     assert!(d.dlambda_m > 10.0, "{d:?}");
 
+    // With alternatives: the same choice first, then core's ranking
+    // (`decide_ranked`), on both transports.
+    let ranked = server
+        .library()
+        .lookup(pb::LookupRequest {
+            state: Some(state.clone()),
+            closure: None,
+            alternatives: 3,
+        })
+        .await
+        .expect("Lookup with alternatives")
+        .into_inner();
+    let mut first = ranked.clone();
+    first.alternatives.clear();
+    assert_eq!(first, answer);
+    let want = library.decide_ranked(&core_state(&state), &Closure::default(), 4);
+    assert_eq!(ranked.alternatives.len() + 1, want.len());
+    assert!(
+        !ranked.alternatives.is_empty(),
+        "a trained turn has more than one swift positive-Q action"
+    );
+    for (k, (a, d)) in ranked.alternatives.iter().zip(&want[1..]).enumerate() {
+        assert_matches_core(a, d, &ids, &format!("alternative {k}"));
+    }
+    let rest = server
+        .post_ok("/v1/lookup", &json!({ "state": state_body(&state), "alternatives": 3 }))
+        .await;
+    assert_same(&lookup_json(&ranked), &rest, "lookup with alternatives");
+
     // BatchLookup answers the same, in order, on both transports.
     let states = vec![state.clone(), fast.clone(), far.clone()];
     let batch = server
@@ -206,6 +236,7 @@ async fn lookup_trained_and_untrained_states_on_both_transports() {
         .lookup(pb::LookupRequest {
             state: Some(fast.clone()),
             closure: Some(wide),
+            ..Default::default()
         })
         .await
         .expect("Lookup")

@@ -198,6 +198,7 @@ async fn http_health_metrics_and_openapi() {
         .lookup(pb::LookupRequest {
             state: maneuvers[0].state.clone(),
             closure: None,
+            ..Default::default()
         })
         .await
         .expect("Lookup");

@@ -82,6 +82,7 @@ async fn plan_the_maze_on_both_transports() {
             .lookup(pb::LookupRequest {
                 state: t.state.clone(),
                 closure: None,
+                ..Default::default()
             })
             .await
             .expect("Lookup")

@@ -33,6 +33,7 @@ async fn library_survives_a_graceful_restart() {
         .lookup(pb::LookupRequest {
             state: m.state.clone(),
             closure: None,
+            ..Default::default()
         })
         .await
         .expect("Lookup")
@@ -69,6 +70,7 @@ async fn library_survives_a_graceful_restart() {
         .lookup(pb::LookupRequest {
             state: m.state.clone(),
             closure: None,
+            ..Default::default()
         })
         .await
         .expect("Lookup")

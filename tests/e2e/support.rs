@@ -616,7 +616,7 @@ pub fn primitive_json(p: &pb::Primitive) -> Value {
 }
 
 pub fn lookup_json(r: &pb::LookupResponse) -> Value {
-    json!({
+    let mut json = json!({
         "confident": r.confident,
         "maneuver_id": r.maneuver_id,
         "maneuver_label": r.maneuver_label,
@@ -625,7 +625,11 @@ pub fn lookup_json(r: &pb::LookupResponse) -> Value {
         "primitive": r.primitive.as_ref().map(primitive_json),
         "q": r.q,
         "visits": r.visits,
-    })
+    });
+    if !r.alternatives.is_empty() {
+        json["alternatives"] = Value::Array(r.alternatives.iter().map(lookup_json).collect());
+    }
+    json
 }
 
 pub fn plan_json(p: &pb::PlanResponse) -> Value {

@@ -41,6 +41,12 @@ pub fn primitive_in(p: &pb::Primitive) -> Result<Primitive> {
 
 /// The switch's answer as the agent expects it. Authority needs both the
 /// confidence and a primitive: the agent flies whatever primitive it gets.
+/// The answer and its alternatives, best first.
+pub fn ranked_in(mut r: pb::LookupResponse) -> Result<Vec<Decision>> {
+    let alternatives = std::mem::take(&mut r.alternatives);
+    std::iter::once(r).chain(alternatives).map(decision_in).collect()
+}
+
 pub fn decision_in(r: pb::LookupResponse) -> Result<Decision> {
     let primitive = match (&r.primitive, r.confident) {
         (Some(p), true) => Some(primitive_in(p)?),
@@ -84,7 +90,19 @@ mod tests {
             }),
             q: Some(3.5),
             visits: Some(4),
+            alternatives: Vec::new(),
         }
+    }
+
+    #[test]
+    fn alternatives_follow_the_choice_in_order() {
+        let mut a = answer(true);
+        let mut second = answer(true);
+        second.q = Some(2.0);
+        a.alternatives = vec![second];
+        let ranked = ranked_in(a).unwrap();
+        assert_eq!(ranked.iter().map(|d| d.q).collect::<Vec<_>>(), [Some(3.5), Some(2.0)]);
+        assert!(ranked.iter().all(|d| d.confident));
     }
 
     #[test]

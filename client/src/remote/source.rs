@@ -7,7 +7,7 @@
 //! `Runtime::block_on`), never inside one.
 
 use super::connect::{describe, Remote};
-use super::convert::{closure_out, decision_in, state_out};
+use super::convert::{closure_out, ranked_in, state_out};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
@@ -15,6 +15,10 @@ use swoop_core::library::{Closure, Decision, PrimitiveSource};
 use swoop_core::maneuver::ManeuverState;
 use swoop_proto::v1 as pb;
 use tokio::runtime::Handle;
+
+/// Most next-best choices the server gives per lookup (it refuses more:
+/// `MAX_ALTERNATIVES` of swoop-server's request validation).
+const MAX_ALTERNATIVES: usize = 8;
 
 /// A lookup that takes longer than this is given up: the vehicle is at the
 /// turn's entry now, and the baseline can fly the turn without waiting.
@@ -80,10 +84,12 @@ impl RemoteLibrary {
         }
     }
 
-    fn lookup(&self, state: &ManeuverState, closure: &Closure) -> Result<Decision, String> {
+    /// The server's choice, then up to `alternatives` next-best ones.
+    fn lookup(&self, state: &ManeuverState, closure: &Closure, alternatives: u32) -> Result<Vec<Decision>, String> {
         let request = pb::LookupRequest {
             state: Some(state_out(state)),
             closure: Some(closure_out(closure)),
+            alternatives,
         };
         let mut client = self.remote.library();
         let answer = self
@@ -96,7 +102,7 @@ impl RemoteLibrary {
                 LOOKUP_TIMEOUT.as_secs()
             )),
             Ok(Err(status)) => Err(describe(self.url(), &status)),
-            Ok(Ok(response)) => decision_in(response.into_inner()).map_err(|e| e.to_string()),
+            Ok(Ok(response)) => ranked_in(response.into_inner()).map_err(|e| e.to_string()),
         }
     }
 }
@@ -105,18 +111,25 @@ impl PrimitiveSource for RemoteLibrary {
     /// Never panics: a failed call is a not-confident decision whose veto
     /// says why, so the geometric controller keeps the turn.
     fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision {
+        self.decide_ranked(state, closure, 1).remove(0)
+    }
+
+    /// One call: the server ranks (its index reproduces core's
+    /// `Library::decide_ranked`); at most `MAX_ALTERNATIVES` + 1 in all.
+    fn decide_ranked(&self, state: &ManeuverState, closure: &Closure, limit: usize) -> Vec<Decision> {
         self.calls.fetch_add(1, Ordering::SeqCst);
-        match self.lookup(state, closure) {
-            Ok(decision) => decision,
+        let alternatives = limit.saturating_sub(1).min(MAX_ALTERNATIVES) as u32;
+        match self.lookup(state, closure, alternatives) {
+            Ok(ranked) => ranked,
             Err(why) => {
                 self.failures.fetch_add(1, Ordering::SeqCst);
                 if let Ok(mut first) = self.first_failure.lock() {
                     first.get_or_insert_with(|| why.clone());
                 }
-                Decision {
+                vec![Decision {
                     veto: Some(why),
                     ..Decision::not_confident()
-                }
+                }]
             }
         }
     }

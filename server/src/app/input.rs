@@ -15,6 +15,8 @@ use swoop_core::Vector3;
 pub const MAX_PAGE_SIZE: u32 = 1000;
 pub const DEFAULT_PAGE_SIZE: u32 = 100;
 pub const MAX_BATCH_LOOKUPS: usize = 10_000;
+/// Most next-best choices one lookup may ask for.
+pub const MAX_ALTERNATIVES: u32 = 8;
 
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -37,6 +39,9 @@ pub struct ClosureInput {
 pub struct LookupInput {
     pub state: Option<StateInput>,
     pub closure: Option<ClosureInput>,
+    /// How many next-best choices to add to the answer (0 when absent).
+    #[serde(default)]
+    pub alternatives: Option<u32>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]

@@ -3,7 +3,7 @@
 
 use super::input::{
     self, id, page, BatchLookupInput, ClosureInput, ImportInput, ListManeuversInput, ListPrimitivesInput, LookupInput,
-    ReportOutcomeInput, MAX_BATCH_LOOKUPS,
+    ReportOutcomeInput, MAX_ALTERNATIVES, MAX_BATCH_LOOKUPS,
 };
 use super::{App, AppError, AppResult};
 use crate::index::Lookup;
@@ -28,7 +28,14 @@ impl App {
     pub fn lookup(&self, req: &LookupInput) -> AppResult<LookupAnswer> {
         let state = input::required("state", req.state.as_ref())?.parse("state")?;
         let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
-        let answer = self.index.lookup(&state, &closure);
+        let alternatives = req.alternatives.unwrap_or(0);
+        if alternatives > MAX_ALTERNATIVES {
+            return Err(AppError::invalid(
+                "alternatives",
+                format!("at most {MAX_ALTERNATIVES} per lookup, got {alternatives}"),
+            ));
+        }
+        let answer = self.index.lookup_ranked(&state, &closure, alternatives as usize);
         self.metrics
             .observe_lookups(answer.confident as u64, (!answer.confident) as u64);
         Ok(answer)

@@ -88,6 +88,7 @@ pub fn lookup_out(a: &LookupAnswer) -> pb::LookupResponse {
         primitive: a.primitive.as_ref().map(primitive_out),
         q: a.q,
         visits: a.visits,
+        alternatives: a.alternatives.iter().map(lookup_out).collect(),
     }
 }
 

@@ -27,6 +27,7 @@ impl pb::library_service_server::LibraryService for Api {
         let input = LookupInput {
             state: r.state.as_ref().map(state_in),
             closure: r.closure.as_ref().map(closure_in),
+            alternatives: Some(r.alternatives),
         };
         let a = self.app.lookup(&input).map_err(status)?;
         Ok(Response::new(lookup_out(&a)))

@@ -2,6 +2,8 @@
 //! brute force writes it, so every tie and every odd value (a NaN Q) is
 //! resolved the same way: offered in id order, an action replaces the best
 //! only when strictly better (higher Q, or equal Q and a smaller distance).
+//! The alternatives are the same fold again with the chosen actions left out,
+//! as core's `Library::decide_ranked` ranks them.
 
 use super::entry::Entry;
 use super::query::Found;
@@ -12,6 +14,8 @@ use swoop_core::maneuver::StateDistance;
 
 pub(crate) struct Fold<'c, 'a> {
     closure: &'c Closure,
+    /// (maneuver id, action position) of actions already chosen.
+    taken: &'c [(i64, usize)],
     best: Option<Chosen<'a>>,
 }
 
@@ -25,8 +29,12 @@ pub(crate) struct Chosen<'a> {
 }
 
 impl<'c, 'a> Fold<'c, 'a> {
-    pub fn new(closure: &'c Closure) -> Self {
-        Self { closure, best: None }
+    pub fn new(closure: &'c Closure, taken: &'c [(i64, usize)]) -> Self {
+        Self {
+            closure,
+            taken,
+            best: None,
+        }
     }
 
     /// Offers the actions of one ε-close maneuver; call in ascending id order.
@@ -34,7 +42,7 @@ impl<'c, 'a> Fold<'c, 'a> {
         let actions = entry.actions.load_full();
         for (j, a) in actions.iter().enumerate() {
             let swift = !self.closure.require_speedup || a.primitive.duration_s < entry.nominal_duration_s;
-            if a.q <= 0.0 || !swift {
+            if a.q <= 0.0 || !swift || self.taken.contains(&(entry.id, j)) {
                 continue;
             }
             let better = match &self.best {
@@ -61,6 +69,11 @@ impl<'c, 'a> Fold<'c, 'a> {
 }
 
 impl Chosen<'_> {
+    /// Identifies the chosen action for [`Fold::new`]'s `taken`.
+    pub fn key(&self) -> (i64, usize) {
+        (self.entry.id, self.action)
+    }
+
     pub fn into_lookup(self) -> Lookup {
         let a = &self.actions[self.action];
         Lookup {
@@ -72,8 +85,32 @@ impl Chosen<'_> {
             primitive: Some(a.primitive.clone()),
             q: Some(a.q),
             visits: Some(a.visits),
+            alternatives: Vec::new(),
         }
     }
+}
+
+/// The choice among `candidates` (ε-close, in id order), then up to
+/// `alternatives` next-best choices among what is left; `None` when nothing qualifies.
+pub(crate) fn choose(candidates: &[(&Entry, StateDistance)], closure: &Closure, alternatives: usize) -> Option<Lookup> {
+    let pick = |taken: &[(i64, usize)]| {
+        let mut fold = Fold::new(closure, taken);
+        for &(entry, d) in candidates {
+            fold.offer(entry, d);
+        }
+        fold.finish()
+    };
+    let first = pick(&[])?;
+    let mut taken = vec![first.key()];
+    let mut lookup = first.into_lookup();
+    while lookup.alternatives.len() < alternatives {
+        let Some(next) = pick(&taken) else {
+            break;
+        };
+        taken.push(next.key());
+        lookup.alternatives.push(next.into_lookup());
+    }
+    Some(lookup)
 }
 
 /// Not confident: the nearest maneuver (if any) and its distance, no action.

@@ -107,7 +107,13 @@ impl StateIndex {
 
     /// The switch's answer for `state` under `closure`, as core's `Library::decide` gives it.
     pub fn lookup(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
-        self.current.load().lookup(state, closure)
+        self.lookup_ranked(state, closure, 0)
+    }
+
+    /// The answer with up to `alternatives` next-best choices, as core's
+    /// `Library::decide_ranked` ranks them.
+    pub fn lookup_ranked(&self, state: &ManeuverState, closure: &Closure, alternatives: usize) -> Lookup {
+        self.current.load().lookup(state, closure, alternatives)
     }
 
     pub fn maneuver_count(&self) -> usize {

@@ -9,7 +9,7 @@
 //! so O(log n) times over its life — never on a Q update.
 
 use super::centroid::is_regular;
-use super::decide::{not_confident, Fold};
+use super::decide::{choose, not_confident};
 use super::entry::Entry;
 use super::query::{Found, Query};
 use super::segment::Segment;
@@ -97,12 +97,12 @@ impl Snapshot {
         Snapshot::of_segments(segments)
     }
 
-    pub fn lookup(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
+    pub fn lookup(&self, state: &ManeuverState, closure: &Closure, alternatives: usize) -> Lookup {
         if self.maneuver_count == 0 {
             return Lookup::nothing();
         }
         if !is_regular(state) {
-            return self.brute_force(state, closure);
+            return self.brute_force(state, closure, alternatives);
         }
         let query = Query::new(state, closure);
         let mut close = Vec::new();
@@ -117,14 +117,8 @@ impl Snapshot {
         }
         // Ids are unique, so this is core's scan order.
         close.sort_unstable_by_key(|f| f.entry.id);
-        let mut fold = Fold::new(closure);
-        for f in &close {
-            fold.offer(f.entry, f.distance);
-        }
-        match fold.finish() {
-            Some(chosen) => chosen.into_lookup(),
-            None => not_confident(self.nearest(&query)),
-        }
+        let candidates: Vec<_> = close.iter().map(|f| (&**f.entry, f.distance)).collect();
+        choose(&candidates, closure, alternatives).unwrap_or_else(|| not_confident(self.nearest(&query)))
     }
 
     /// Entries outside the trees, which every lookup checks one by one.
@@ -170,10 +164,10 @@ impl Snapshot {
 
     /// Core's loop itself, over every entry in id order: the answer for a
     /// non-finite or huge query, where bounds prove nothing.
-    fn brute_force(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
+    fn brute_force(&self, state: &ManeuverState, closure: &Closure, alternatives: usize) -> Lookup {
         let mut all: Vec<&Arc<Entry>> = self.segments.iter().flat_map(|s| s.entries()).collect();
         all.sort_unstable_by_key(|e| e.id);
-        let mut fold = Fold::new(closure);
+        let mut candidates = Vec::new();
         let mut nearest: Option<Found> = None;
         for entry in all {
             let d = state.distance(&entry.state, closure.samples);
@@ -183,11 +177,8 @@ impl Snapshot {
             if d.du_mps > closure.epsilon_u_mps || d.dlambda_m > closure.epsilon_lambda_m {
                 continue;
             }
-            fold.offer(entry, d);
+            candidates.push((&**entry, d));
         }
-        match fold.finish() {
-            Some(chosen) => chosen.into_lookup(),
-            None => not_confident(nearest),
-        }
+        choose(&candidates, closure, alternatives).unwrap_or_else(|| not_confident(nearest))
     }
 }

@@ -41,6 +41,10 @@ pub struct Lookup {
     pub primitive: Option<Primitive>,
     pub q: Option<f64>,
     pub visits: Option<u64>,
+    /// The next-best confident choices, best first, when asked for: what a
+    /// pilot falls back on when its own safety check vetoes the choice.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub alternatives: Vec<Lookup>,
 }
 
 impl Lookup {
@@ -55,6 +59,7 @@ impl Lookup {
             primitive: None,
             q: None,
             visits: None,
+            alternatives: Vec::new(),
         }
     }
 }

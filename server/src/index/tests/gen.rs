@@ -221,15 +221,40 @@ impl Reference {
 
     /// Core's decision, with positions mapped to store ids.
     pub fn expected(&self, state: &ManeuverState, closure: &Closure) -> Lookup {
-        let d = self.library.decide(state, closure);
+        self.expected_ranked(state, closure, 0)
+    }
+
+    /// Core's ranked decisions (`decide_ranked`), as one lookup with alternatives.
+    pub fn expected_ranked(&self, state: &ManeuverState, closure: &Closure, alternatives: usize) -> Lookup {
+        let mut used: Vec<i64> = Vec::new();
+        let mut ranked = self
+            .library
+            .decide_ranked(state, closure, alternatives + 1)
+            .into_iter()
+            .map(|d| self.lookup_of(d, &mut used));
+        let mut first = ranked.next().expect("decide_ranked answers at least once");
+        first.alternatives = ranked.collect();
+        first
+    }
+
+    /// One core decision with store ids; an action already `used` (an
+    /// identical primitive ranked earlier) is not named twice.
+    fn lookup_of(&self, d: swoop_core::library::Decision, used: &mut Vec<i64>) -> Lookup {
         let m = d.maneuver_index.map(|i| &self.sorted[i]);
         let primitive_id = d.primitive.as_ref().map(|p| {
-            m.expect("a chosen primitive has a maneuver")
+            let id = m
+                .expect("a chosen primitive has a maneuver")
                 .actions
                 .iter()
-                .find(|a| &a.primitive == p)
+                .find(|a| {
+                    &a.primitive == p
+                        && d.q.is_some_and(|q| q.to_bits() == a.q.to_bits())
+                        && !used.contains(&a.primitive_id)
+                })
                 .expect("the chosen primitive is one of its maneuver's actions")
-                .primitive_id
+                .primitive_id;
+            used.push(id);
+            id
         });
         Lookup {
             confident: d.confident,
@@ -240,6 +265,7 @@ impl Reference {
             primitive: d.primitive,
             q: d.q,
             visits: d.visits,
+            alternatives: Vec::new(),
         }
     }
 }
@@ -257,9 +283,14 @@ pub fn check_queries(gen: &mut Gen, index: &StateIndex, reference: &Reference, q
     for k in 0..queries {
         let state = gen.query(&reference.sorted);
         let closure = gen.closure();
-        let expected = reference.expected(&state, &closure);
-        let got = index.lookup(&state, &closure);
-        assert_eq!(got, expected, "query {k}: {state:?} with {closure:?}");
+        // Every fourth query also asks for up to three alternatives.
+        let alternatives = k % 4;
+        let expected = reference.expected_ranked(&state, &closure, alternatives);
+        let got = index.lookup_ranked(&state, &closure, alternatives);
+        assert_eq!(
+            got, expected,
+            "query {k}: {state:?} with {closure:?}, {alternatives} alternatives"
+        );
         if got.confident {
             tally.confident += 1;
         } else {
