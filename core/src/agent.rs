@@ -4,7 +4,7 @@
 //! at the local goal, with the rest of the reference shifted in time.
 
 use crate::control::PrimitiveFlyer;
-use crate::dynamics::{allocate, State};
+use crate::dynamics::{allocate, Quadrotor, State};
 use crate::library::{Closure, Decision, PrimitiveSource};
 use crate::maneuver::Maneuver;
 use crate::mission::{check_crash_with_margin, Authority, BaselinePilot, Command, Mission, PathTracker, Pilot};
@@ -41,6 +41,14 @@ pub struct AgentConfig {
     /// the rollout vetoes the best: a primitive a little slower that keeps
     /// clear of the wall still beats handing the turn to the baseline.
     pub rollout_candidates: usize,
+    /// The rollout is flown at the nominal mass and at nominal × (1 ± this):
+    /// the airframe's true mass is not known to the agent (the disturbance
+    /// model draws it within ±5 %), and a hand-back that the nominal model
+    /// recovers from can leave a heavier vehicle past the bound in the next
+    /// corner, where the geometric controller at its limit has no margin.
+    /// Off (0) by default: on the maze (held-out seeds 1001–1200) 0.035 cut
+    /// the agent's crashes from 9 to 1 of 200, but its gain from 17 % to 11 %.
+    pub rollout_mass_fraction: f64,
 }
 
 impl Default for AgentConfig {
@@ -52,6 +60,7 @@ impl Default for AgentConfig {
             rollout_clearance_m: 0.1,
             rollout_lookahead_turns: 1,
             rollout_candidates: 4,
+            rollout_mass_fraction: 0.0,
         }
     }
 }
@@ -62,6 +71,8 @@ pub struct AgentPilot<'a> {
     source: &'a dyn PrimitiveSource,
     closure: Closure,
     config: AgentConfig,
+    /// The airframes a rollout is flown with (see `rollout_mass_fraction`).
+    rollout_models: Vec<Quadrotor>,
     /// The decision of each turn, made online as the vehicle enters it: the
     /// shape comes from the nominal path, u is the vehicle's speed then
     /// (eq 8: "the state of the quadcopter right before the maneuver").
@@ -114,11 +125,21 @@ impl<'a> AgentPilot<'a> {
         config: AgentConfig,
     ) -> Self {
         let maneuvers: Vec<Option<Maneuver>> = mission.turns.iter().map(|t| Maneuver::of_turn(mission, t)).collect();
+        let f = config.rollout_mass_fraction;
+        let mut rollout_models = vec![mission.quad.clone()];
+        if f > 0.0 && f.is_finite() {
+            for k in [1.0 + f, 1.0 - f] {
+                let mut v = mission.vehicle.clone();
+                v.mass_kg *= k;
+                rollout_models.push(Quadrotor::new(v));
+            }
+        }
         Self {
             baseline: BaselinePilot::new(mission),
             source,
             closure: *closure,
             config,
+            rollout_models,
             decisions: vec![None; maneuvers.len()],
             maneuvers,
             tracker: PathTracker::new(),
@@ -177,7 +198,11 @@ impl<'a> AgentPilot<'a> {
                 break;
             };
             let flyer = flyer_for(mission, m, primitive);
-            match self.rollout(mission, k, estimate, t_s, &flyer, lookahead) {
+            let verdict = self
+                .rollout_models
+                .iter()
+                .try_for_each(|model| self.rollout(mission, model, k, estimate, t_s, &flyer, lookahead));
+            match verdict {
                 Ok(()) => return (decision, Some(flyer)),
                 Err(why) => vetoes.push(why),
             }
@@ -207,9 +232,11 @@ impl<'a> AgentPilot<'a> {
     /// primitive passes its own rollout from the predicted state, the agent
     /// will fly it and this rollout is done; otherwise the geometric
     /// controller flies the next turn here too, as it would then.
+    #[allow(clippy::too_many_arguments)]
     fn rollout(
         &self,
         mission: &Mission,
+        model: &Quadrotor,
         k: usize,
         estimate: &State,
         t_s: f64,
@@ -272,9 +299,7 @@ impl<'a> AgentPilot<'a> {
             if let Some(crash) = check_crash_with_margin(mission, &state.position_m, self.config.rollout_clearance_m) {
                 return Err(format!("rollout predicts {crash} {}", phase(tau, duration)));
             }
-            state = mission
-                .quad
-                .step(&state, &cmd, &crate::dynamics::Environment::default(), dt);
+            state = model.step(&state, &cmd, &crate::dynamics::Environment::default(), dt);
         }
         Ok(())
     }

@@ -28,12 +28,15 @@ pub struct EpisodeConfig {
     pub recovery_max_deviation_m: f64,
 }
 
-/// The recovery bound: half the flight's 0.3 m crash bound. Measured on the
-/// maze and racing course (seed 0, 10 disturbance seeds): 0.15 m gave the
-/// shortest agent flights without a crash; 0.2–0.3 m let through primitives
-/// whose hand-back the real course's rollout then vetoes, ∞ (no recovery
-/// flown) most of all.
-pub const RECOVERY_MAX_DEVIATION_M: f64 = 0.15;
+/// The recovery bound, under the flight's 0.3 m crash bound (the baseline
+/// itself deviates up to 0.22–0.28 m at its limit). Measured on the maze and
+/// racing course with the agent's candidate fallback (`swoop compare`, seeds
+/// 1–10, training seeds 0–2): maze 15–17 % shorter at 0.25 m against 11–14 %
+/// at 0.15 m and 12 % at 0.3 m; racing 6–9 % at every value; no crash at
+/// any. Tighter rejects primitives whose hand-back the real course's
+/// rollout would accept; looser (∞: no recovery flown, 6 %) lets Q favour
+/// primitives the rollout then vetoes.
+pub const RECOVERY_MAX_DEVIATION_M: f64 = 0.25;
 
 fn default_recovery_max_deviation_m() -> f64 {
     RECOVERY_MAX_DEVIATION_M
