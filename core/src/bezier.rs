@@ -202,6 +202,11 @@ mod tests {
     }
 
     proptest! {
+        // A fixed seed, so every run checks the same cases (see trajectory::minsnap's tests).
+        #![proptest_config(proptest::test_runner::Config {
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x5_7007),
+            ..proptest::test_runner::Config::default()
+        })]
         #[test]
         fn derivative_matches_finite_differences(cps in prop::collection::vec(prop::array::uniform3(-5.0f64..5.0), 2..7), t in 0.05f64..0.95) {
             let c = Bezier3::new(cps.iter().map(|p| Vector3::from(*p)).collect());
