@@ -165,3 +165,37 @@ fn a_confident_primitive_that_would_crash_is_vetoed_and_the_flight_is_safe() {
         .filter(|t| t.turn_angle_deg.abs() >= 90.0)
         .all(|t| t.authority == "geometric"));
 }
+
+#[test]
+fn a_rollout_at_the_mass_corners_vetoes_what_the_nominal_one_lets_through() {
+    use swoop_core::learning::{train_course, LearningConfig};
+    let m = maze();
+    let config = LearningConfig {
+        iterations: 60,
+        ..LearningConfig::default()
+    };
+    let closure = Closure::default();
+    let library = train_course(&m, &config, 0, 2, 1, &closure, &|_| {});
+    let flown = |mass_fraction: f64| {
+        let agent = AgentConfig {
+            rollout_mass_fraction: mass_fraction,
+            ..AgentConfig::default()
+        };
+        let (report, _) = fly(
+            &m,
+            &mut AgentPilot::with_config(&m, &library, &closure, agent),
+            &FlightOptions::default(),
+        );
+        assert!(report.succeeded(), "{:?}", report.crash_reason);
+        report.turns.iter().filter(|t| t.authority == "primitive").count()
+    };
+    let nominal_only = flown(0.0);
+    // A vehicle 40 % heavier or lighter than the model: no learned primitive
+    // hands back cleanly enough for both.
+    let corners = flown(0.4);
+    assert!(nominal_only > 0);
+    assert!(
+        corners < nominal_only,
+        "{corners} turns flown at ±40 % vs {nominal_only}"
+    );
+}

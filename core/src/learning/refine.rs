@@ -6,9 +6,16 @@
 //! open loop. The fit and the attitude loop's lag leave it 0.3–1.5 m from the
 //! local goal, ten times Table II's 0.1 m, so ε-greedy search from it spent
 //! most of its 200 episodes on −100s. Correcting the few control values so the
-//! simulated flight follows the re-timed path, reaches the local goal and
-//! leaves at the path's exit velocity (a clean hand-back to the geometric
-//! controller) gives the learner candidates that are already near the bounds.
+//! simulated flight follows the re-timed path, reaches the local goal, leaves
+//! at the path's exit velocity and lets the geometric controller's recovery
+//! track the nominal trajectory after the hand-back gives the learner
+//! candidates that are already near the bounds.
+//!
+//! The recovery residuals matter: without them a prior refined to 0.02 m at
+//! the local goal could still leave the vehicle so fast or so tilted that
+//! the recovery swung 0.4 m wide, and every episode of it was a crash (maze
+//! turn 0). With them (measured with the agent_lab example, training seeds
+//! 0–2, seeds 1–10): racing 8 → 10–12 %, lab 0 → 3 %, maze about the same.
 //!
 //! These simulations are the sampler's model, not episodes: they carry no
 //! disturbance, update no Q and are not counted as iterations. What the
@@ -16,9 +23,9 @@
 
 use super::episode::{entry_state, EpisodeConfig};
 use super::sampler::{clamp_profile, timed_guide};
-use crate::control::PrimitiveFlyer;
+use crate::control::{GeometricController, PrimitiveFlyer, Reference};
 use crate::dynamics::{allocate, Environment, Quadrotor};
-use crate::maneuver::Maneuver;
+use crate::maneuver::{Maneuver, RECOVERY_SAMPLE_S};
 use crate::primitive::{Primitive, Profile, MAX_TILT_RAD, MAX_YAW_RATE_RADPS};
 use nalgebra::{DMatrix, DVector, Vector3};
 
@@ -28,6 +35,8 @@ const CHECKPOINTS: usize = 12;
 /// exit velocity error is weighed as the distance it makes in this long.
 const GOAL_WEIGHT: f64 = 2.0;
 const EXIT_VELOCITY_WEIGHT_S: f64 = 0.25;
+/// Checkpoints in the geometric controller's recovery after the primitive.
+const RECOVERY_CHECKPOINTS: usize = 4;
 
 /// Settings of the refinement.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -113,6 +122,27 @@ fn residuals(
     }
     out.extend(((state.position_m - m.local_goal_m()) * GOAL_WEIGHT).iter());
     out.extend(((state.velocity_mps - target.exit_velocity()) * EXIT_VELOCITY_WEIGHT_S).iter());
+    if m.recovery.len() > 1 {
+        // The hand-back as the episode flies it: where the geometric
+        // controller's recovery puts the vehicle against its reference.
+        let controller = GeometricController::new(&quad.vehicle);
+        let mut yaw_rad = state.yaw_rad();
+        let per_sample = (RECOVERY_SAMPLE_S / dt).round().max(1.0) as usize;
+        let total = (m.recovery.len() - 1) * per_sample;
+        let every = total.div_ceil(RECOVERY_CHECKPOINTS).max(1);
+        for step in 0..total {
+            if step % config.control_every_steps == 0 {
+                let reference = Reference::along_travel(m.recovery[step / per_sample], yaw_rad);
+                yaw_rad = reference.yaw_rad;
+                cmd = allocate(&quad.vehicle, &controller.wrench(&state, &reference));
+            }
+            state = quad.step(&state, &cmd, &env, dt);
+            if (step + 1) % every == 0 {
+                let k = ((step + 1) / per_sample).min(m.recovery.len() - 1);
+                out.extend((state.position_m - m.recovery[k].pos).iter());
+            }
+        }
+    }
     let r = DVector::from_vec(out);
     r.iter().all(|x| x.is_finite()).then_some(r)
 }
