@@ -29,14 +29,15 @@ pub struct EpisodeConfig {
 }
 
 /// The recovery bound, under the flight's 0.3 m crash bound (the baseline
-/// itself deviates up to 0.22–0.28 m at its limit). Measured on the maze and
-/// racing course with the agent's candidate fallback (`swoop compare`, seeds
-/// 1–10, training seeds 0–2): maze 15–17 % shorter at 0.25 m against 11–14 %
-/// at 0.15 m and 12 % at 0.3 m; racing 6–9 % at every value; no crash at
-/// any. Tighter rejects primitives whose hand-back the real course's
-/// rollout would accept; looser (∞: no recovery flown, 6 %) lets Q favour
+/// itself deviates up to 0.22–0.28 m at its limit). Measured with the agent's
+/// candidate fallback, mass-robust rollout and recovery-aware refinement
+/// (`agent_lab` example, training seeds 0–2, nominal flight; held-out seeds
+/// 1001–1200 for crashes): maze / racing / lab improvement 22 / 11 / 0 % at
+/// 0.15 m with 2 of 200 maze flights crashing, 18 / 11 / 3 % at 0.2 m and
+/// 16 / 11 / 3 % at 0.25 m with none, 14 / 9 / 3 % at 0.3 m (seeds 0–1). Tighter rejects
+/// primitives the real course's rollout would accept; looser lets Q favour
 /// primitives the rollout then vetoes.
-pub const RECOVERY_MAX_DEVIATION_M: f64 = 0.25;
+pub const RECOVERY_MAX_DEVIATION_M: f64 = 0.2;
 
 fn default_recovery_max_deviation_m() -> f64 {
     RECOVERY_MAX_DEVIATION_M
