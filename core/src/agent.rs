@@ -162,18 +162,16 @@ impl<'a> AgentPilot<'a> {
         };
         let mut query = m.state.clone();
         query.entry_speed_mps = estimate.velocity_mps.norm();
-        let mut ranked = self
+        let ranked = self
             .source
             .decide_ranked(&query, &self.closure, self.config.rollout_candidates.max(1));
         let offset = (estimate.position_m - m.frame.origin_m).norm();
-        if offset > self.config.entry_tolerance_m || ranked.is_empty() {
+        if offset > self.config.entry_tolerance_m {
             let mut decision = ranked.into_iter().next().unwrap_or_else(not_confident);
-            if offset > self.config.entry_tolerance_m {
-                decision.confident = false;
-                decision.primitive = None;
-                decision.veto = Some(format!("vehicle {offset:.2} m from the entry point"));
-            }
-            ranked = vec![decision];
+            decision.confident = false;
+            decision.primitive = None;
+            decision.veto = Some(format!("vehicle {offset:.2} m from the entry point"));
+            return vec![decision];
         }
         ranked
     }

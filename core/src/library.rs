@@ -119,10 +119,11 @@ pub trait PrimitiveSource {
     fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision;
 
     /// The switch's choice followed by the next-best candidates (distinct
-    /// ε-close positive-Q actions, by falling Q), at most `limit` in all: what
-    /// the agent falls back on when its safety rollout vetoes the best one.
-    /// The first entry is always [`PrimitiveSource::decide`]'s answer; a
-    /// source that cannot rank answers with that alone.
+    /// ε-close positive-Q actions, by falling Q), at most `limit` in all but
+    /// never empty: what the agent falls back on when its safety rollout
+    /// vetoes the best one. The first entry is always
+    /// [`PrimitiveSource::decide`]'s answer; a source that cannot rank
+    /// answers with that alone.
     fn decide_ranked(&self, state: &ManeuverState, closure: &Closure, limit: usize) -> Vec<Decision> {
         let _ = limit;
         vec![self.decide(state, closure)]

@@ -39,14 +39,14 @@ pub fn primitive_in(p: &pb::Primitive) -> Result<Primitive> {
     Ok(primitive)
 }
 
-/// The switch's answer as the agent expects it. Authority needs both the
-/// confidence and a primitive: the agent flies whatever primitive it gets.
 /// The answer and its alternatives, best first.
 pub fn ranked_in(mut r: pb::LookupResponse) -> Result<Vec<Decision>> {
     let alternatives = std::mem::take(&mut r.alternatives);
     std::iter::once(r).chain(alternatives).map(decision_in).collect()
 }
 
+/// The switch's answer as the agent expects it. Authority needs both the
+/// confidence and a primitive: the agent flies whatever primitive it gets.
 pub fn decision_in(r: pb::LookupResponse) -> Result<Decision> {
     let primitive = match (&r.primitive, r.confident) {
         (Some(p), true) => Some(primitive_in(p)?),
