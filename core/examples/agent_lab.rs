@@ -2,7 +2,7 @@
 //! compare agent and baseline, with settings from the environment.
 //!
 //! `cargo run --release -p swoop-core --example agent_lab -- maze racing lab`
-//! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), CLEAR / DEV / RECOV
+//! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), LEG (its largest fraction of a leg), CLEAR / DEV / RECOV
 //! (the final agent's rollout checks; training passes ≥ 2 fly the default
 //! agent), EPDEV (episode deviation bound), ITER, PASSES, SEEDS (how many disturbance
 //! seeds to fly, from SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these settings first),
@@ -23,6 +23,7 @@ fn main() {
     let mut mc = MissionConfig::default();
     mc.planning_margin_m = env("MARGIN", mc.planning_margin_m);
     mc.turn_rules.span_m = env("SPAN", mc.turn_rules.span_m);
+    mc.turn_rules.max_leg_fraction = env("LEG", mc.turn_rules.max_leg_fraction);
     let mut ac = AgentConfig::default();
     ac.rollout_clearance_m = env("CLEAR", ac.rollout_clearance_m);
     ac.rollout_max_deviation_m = env("DEV", ac.rollout_max_deviation_m);

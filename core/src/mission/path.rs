@@ -148,22 +148,38 @@ impl PathTracker {
         let ahead = (WINDOW_AHEAD_M / PATH_SPACING_M) as usize;
         let lo = self.segment.saturating_sub(back).min(n - 2);
         let hi = (self.segment + ahead).min(n - 2);
+        // Two passes, because this search is the hottest code of learning
+        // (~200 segments at every control step of every episode): the nearest
+        // vertex by squared distance (no division, no root), then the exact
+        // projection on the two segments that share it. The nearest point of
+        // a polyline lies on a segment next to its nearest vertex but for
+        // points within half a spacing of equidistant: the distance is then
+        // off by at most (spacing/2)²/(2·distance), 0.1 mm at 0.1 m.
+        let mut nearest_vertex = (f64::INFINITY, lo);
+        for (i, q) in points.iter().enumerate().take(hi + 2).skip(lo) {
+            let d2 = (p - q).norm_squared();
+            if d2 < nearest_vertex.0 {
+                nearest_vertex = (d2, i);
+            }
+        }
+        let j = nearest_vertex.1;
         let mut best = (f64::INFINITY, self.segment.min(n - 2), 0.0);
-        for i in lo..=hi {
+        for i in j.saturating_sub(1).max(lo)..=j.min(hi) {
             let a = points[i];
             let ab = points[i + 1] - a;
+            let ap = p - a;
             let len2 = ab.norm_squared();
             let f = if len2 > 0.0 {
-                ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+                (ap.dot(&ab) / len2).clamp(0.0, 1.0)
             } else {
                 0.0
             };
-            let d = (a + ab * f - p).norm();
-            if d < best.0 {
-                best = (d, i, f);
+            let d2 = (ap - ab * f).norm_squared();
+            if d2 < best.0 {
+                best = (d2, i, f);
             }
         }
         self.segment = best.1;
-        best
+        (best.0.sqrt(), best.1, best.2)
     }
 }

@@ -15,6 +15,14 @@ pub struct TurnRules {
     /// path often rounds one corner with two waypoints.
     pub merge_within_m: f64,
     /// Entry and exit lie this far before and after the corner along the path…
+    ///
+    /// 1.4 m by default: a longer maneuver gives the primitive the approach
+    /// and the exit to fly fast too, not just the corner. Measured with the
+    /// agent_lab example (`SPAN`, training seeds 0–2, nominal flight): maze
+    /// 21.3 / 18.4 / 15.1 % at 1.0 m, 21.7 / 20.6 / 23.7 % at 1.3 m,
+    /// 25.8 / 24.8 / 23.9 % at 1.4 m, 22.9 / 22.7 / 22.0 % at 1.5 m; racing
+    /// 9.8 / 12.4 / 10.1 % at 1.0 m, 13.7 / 14.5 / 13.9 % at 1.4 m; longer
+    /// still, the open-loop primitives drift too far to be handed back.
     pub span_m: f64,
     /// …but never further than this fraction of the leg to the neighbouring
     /// corner, so consecutive turns do not overlap.
@@ -26,7 +34,7 @@ impl Default for TurnRules {
         Self {
             min_angle_deg: 20.0,
             merge_within_m: 0.8,
-            span_m: 1.0,
+            span_m: 1.4,
             max_leg_fraction: 0.45,
         }
     }
