@@ -147,20 +147,6 @@ fn residuals(
     r.iter().all(|x| x.is_finite()).then_some(r)
 }
 
-/// The refinement's simulation rates: the episode's control rate, physics at
-/// half the episode's rate when the control period allows it. RK4 at 2 ms is
-/// still well inside the motors' 20 ms and the attitude loop's 40 ms time
-/// constants, and these flights only steer the sampler: halving their cost
-/// cut a maneuver's learning time by about a quarter.
-fn model_rates(episode: &EpisodeConfig) -> EpisodeConfig {
-    let factor = if episode.control_every_steps % 2 == 0 { 2 } else { 1 };
-    EpisodeConfig {
-        physics_dt_s: episode.physics_dt_s * factor as f64,
-        control_every_steps: episode.control_every_steps / factor,
-        ..*episode
-    }
-}
-
 /// `prior` (flown in the re-timed path of `accel_mps2`) with its control
 /// values corrected; `prior` itself when nothing improves on it.
 pub fn refine_prior(
@@ -175,7 +161,6 @@ pub fn refine_prior(
         return prior.clone();
     };
     let target = Target { points, times_s };
-    let episode = &model_rates(episode);
     let mut x = values(prior);
     let Some(mut r) = residuals(quad, m, prior, &target, episode) else {
         return prior.clone();
