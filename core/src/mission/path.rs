@@ -167,19 +167,18 @@ impl PathTracker {
         for i in j.saturating_sub(1).max(lo)..=j.min(hi) {
             let a = points[i];
             let ab = points[i + 1] - a;
-            let ap = p - a;
             let len2 = ab.norm_squared();
             let f = if len2 > 0.0 {
-                (ap.dot(&ab) / len2).clamp(0.0, 1.0)
+                ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
             } else {
                 0.0
             };
-            let d2 = (ap - ab * f).norm_squared();
-            if d2 < best.0 {
-                best = (d2, i, f);
+            let d = (a + ab * f - p).norm();
+            if d < best.0 {
+                best = (d, i, f);
             }
         }
         self.segment = best.1;
-        (best.0.sqrt(), best.1, best.2)
+        best
     }
 }

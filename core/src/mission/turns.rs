@@ -16,13 +16,15 @@ pub struct TurnRules {
     pub merge_within_m: f64,
     /// Entry and exit lie this far before and after the corner along the path…
     ///
-    /// 1.4 m by default: a longer maneuver gives the primitive the approach
-    /// and the exit to fly fast too, not just the corner. Measured with the
-    /// agent_lab example (`SPAN`, training seeds 0–2, nominal flight): maze
-    /// 21.3 / 18.4 / 15.1 % at 1.0 m, 21.7 / 20.6 / 23.7 % at 1.3 m,
-    /// 25.8 / 24.8 / 23.9 % at 1.4 m, 22.9 / 22.7 / 22.0 % at 1.5 m; racing
-    /// 9.8 / 12.4 / 10.1 % at 1.0 m, 13.7 / 14.5 / 13.9 % at 1.4 m; longer
-    /// still, the open-loop primitives drift too far to be handed back.
+    /// 1.0 m by default. Longer maneuvers let the primitive fly the approach
+    /// and the exit fast too (agent_lab example, `SPAN`, training seed 0,
+    /// nominal flight: maze 21.3 % at 1.0 m, 23.5 % at 1.2 m, 25.8 % at
+    /// 1.4 m; racing 9.8 / 13.6 / 13.7 %), but the agent then crashed in 13
+    /// of 200 held-out seeds (1001–1200) on racing at 1.2 m and on the maze
+    /// at 1.4 m, against none at 1.0 m: the hand-backs come closer to the
+    /// next corner, where the baseline itself peaks at 0.296–0.298 m of the
+    /// 0.3 m bound on heavy seeds, and the rollout (no gusts, no noise) does
+    /// not see the difference.
     pub span_m: f64,
     /// …but never further than this fraction of the leg to the neighbouring
     /// corner, so consecutive turns do not overlap.
@@ -34,7 +36,7 @@ impl Default for TurnRules {
         Self {
             min_angle_deg: 20.0,
             merge_within_m: 0.8,
-            span_m: 1.4,
+            span_m: 1.0,
             max_leg_fraction: 0.45,
         }
     }
