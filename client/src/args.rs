@@ -131,7 +131,8 @@ pub struct TrainArgs {
     pub seed: u64,
     /// With --course: training passes. Each pass after the first flies the
     /// agent with the library so far and learns the turn entries it meets.
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
+    /// 5 by default: racing 11.3 % instead of 9.8 % at 3, the maze the same.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=20))]
     pub passes: u32,
     /// Worker threads (default: all cores). Local training only.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
@@ -236,7 +237,7 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub iterations: u32,
     /// Training passes of the job.
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=20))]
     pub passes: u32,
     /// Seed of the training job.
     #[arg(long, default_value_t = 0)]

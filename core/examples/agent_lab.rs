@@ -37,7 +37,7 @@ fn main() {
     lc.sampler.refine_iterations = env("REFINE", lc.sampler.refine_iterations as f64) as usize;
     let w_time = env("WT", lc.reward.weights[0]);
     lc.reward.weights = [w_time, 0.5 * (1.0 - w_time), 0.5 * (1.0 - w_time)];
-    let passes = env("PASSES", 3.0) as usize;
+    let passes = env("PASSES", 5.0) as usize;
     let seeds = env("SEEDS", 0.0) as u64;
     let vehicle = Vehicle::fpv250();
     for name in &courses {
