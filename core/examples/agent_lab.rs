@@ -4,7 +4,7 @@
 //! `cargo run --release -p swoop-core --example agent_lab -- maze racing lab`
 //! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), LEG (its largest fraction of a leg), CLEAR / DEV / RECOV
 //! (the final agent's rollout checks; training passes ≥ 2 fly the default
-//! agent), EPDEV (episode deviation bound), REFINE (LM steps per prior), WT (the reward's weight on time, the rest split between σ and δ), ITER, PASSES, SEEDS (how many disturbance
+//! agent), EPDEV (episode deviation bound), REFINE (LM steps per prior), EPSU / EPSL (the switch's ε_u, ε_λ), WT (the reward's weight on time, the rest split between σ and δ), ITER, PASSES, SEEDS (how many disturbance
 //! seeds to fly, from SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these settings first),
 //! VERBOSE (per-turn decisions).
 use swoop_core::agent::{AgentConfig, AgentPilot};
@@ -50,7 +50,9 @@ fn main() {
                 .speed_scale;
         }
         let m = Mission::plan(&course, &vehicle, scale, &mc).unwrap();
-        let closure = Closure::default();
+        let mut closure = Closure::default();
+        closure.epsilon_u_mps = env("EPSU", closure.epsilon_u_mps);
+        closure.epsilon_lambda_m = env("EPSL", closure.epsilon_lambda_m);
         let t0 = std::time::Instant::now();
         let train_seed = env("SEED", 0.0) as u64;
         let lib = train_course(&m, &lc, train_seed, 2, passes, &closure, &|_| {});

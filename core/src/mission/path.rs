@@ -182,3 +182,74 @@ impl PathTracker {
         best
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Exact distance from `p` to the polyline: every segment projected.
+    fn exact_distance(points: &[Vector3<f64>], p: &Vector3<f64>) -> f64 {
+        points
+            .windows(2)
+            .map(|w| {
+                let ab = w[1] - w[0];
+                let f = ((p - w[0]).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                (w[0] + ab * f - p).norm()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// A 1 cm polyline out 0.6 m, around a 5 cm-radius U-turn, and back:
+    /// the two legs are 10 cm apart, so a query can be near both.
+    fn hairpin() -> Vec<Vector3<f64>> {
+        let mut points: Vec<Vector3<f64>> = (0..=60).map(|i| Vector3::new(i as f64 * 0.01, 0.0, 1.0)).collect();
+        for k in 1..16 {
+            let a = std::f64::consts::PI * k as f64 / 16.0 - std::f64::consts::FRAC_PI_2;
+            points.push(Vector3::new(0.6 + 0.05 * a.cos(), 0.05 + 0.05 * a.sin(), 1.0));
+        }
+        points.extend((0..=60).map(|i| Vector3::new(0.6 - i as f64 * 0.01, 0.1, 1.0)));
+        points
+    }
+
+    #[test]
+    fn the_nearest_vertex_search_matches_every_segment_projected() {
+        let points = hairpin();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut exact_hits = 0;
+        for _ in 0..5_000 {
+            let p = Vector3::new(
+                rng.random_range(-0.1..0.8),
+                rng.random_range(-0.2..0.3),
+                rng.random_range(0.8..1.2),
+            );
+            let exact = exact_distance(&points, &p);
+            let (d, i, f) = PathTracker::new().nearest(&points, &p);
+            // Never nearer than the truth, and off by at most the bound of
+            // the search's comment: (spacing / 2)² / (2 · distance).
+            assert!(d >= exact - 1e-12, "{d} < exact {exact} at {p:?}");
+            assert!(
+                d - exact <= 0.005f64.powi(2) / (2.0 * exact) + 1e-12,
+                "{d} vs {exact} at {p:?}"
+            );
+            let on_path = points[i] + (points[i + 1] - points[i]) * f;
+            assert!(((on_path - p).norm() - d).abs() < 1e-12);
+            exact_hits += (d == exact) as usize;
+        }
+        assert!(exact_hits > 4_900, "exact in only {exact_hits} of 5000 queries");
+    }
+
+    #[test]
+    fn the_tracker_follows_the_leg_it_is_on() {
+        // Flying the hairpin 2 cm off the path: the tracker must stay on the
+        // outgoing leg until the turn, though the return leg is 12 cm away.
+        let points = hairpin();
+        let mut tracker = PathTracker::new();
+        for (k, q) in points.iter().enumerate().take(60) {
+            let (d, i, _) = tracker.nearest(&points, &(q + Vector3::new(0.0, -0.02, 0.0)));
+            assert!((d - 0.02).abs() < 1e-9, "step {k}: {d}");
+            assert!(i <= 60, "step {k}: matched segment {i} of the return leg");
+        }
+    }
+}
