@@ -131,7 +131,7 @@ pub struct TrainArgs {
     pub seed: u64,
     /// With --course: training passes. Each pass after the first flies the
     /// agent with the library so far and learns the turn entries it meets.
-    /// 5 by default: racing 11.3 % instead of 9.8 % at 3, the maze the same.
+    // 5 by default: racing 11.3 % instead of 9.8 % at 3, the maze the same.
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=20))]
     pub passes: u32,
     /// Worker threads (default: all cores). Local training only.

@@ -2,11 +2,14 @@
 //! compare agent and baseline, with settings from the environment.
 //!
 //! `cargo run --release -p swoop-core --example agent_lab -- maze racing lab`
-//! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), LEG (its largest fraction of a leg), CLEAR / DEV / RECOV
-//! (the final agent's rollout checks; training passes ≥ 2 fly the default
-//! agent), EPDEV (episode deviation bound), REFINE (LM steps per prior), EPSU / EPSL (the switch's ε_u, ε_λ), WT (the reward's weight on time, the rest split between σ and δ), ITER, PASSES, SEEDS (how many disturbance
-//! seeds to fly, from SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these settings first),
-//! VERBOSE (per-turn decisions).
+//! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), LEG (its largest fraction of a
+//! leg), CLEAR / DEV / RECOV (the final agent's rollout checks; training passes ≥ 2 fly the
+//! default agent), CAND (candidates per turn), RMASS (rollout mass fraction), EPDEV / EPREC
+//! (episode deviation and recovery bounds), REFINE (LM steps per prior), EPSU / EPSL (the
+//! switch's ε_u, ε_λ), WT (the reward's weight on time, the rest split between σ and δ),
+//! ITER, PASSES, SEED (training seed), SEEDS (how many disturbance seeds to fly, from
+//! SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these
+//! settings first), VERBOSE (per-turn decisions).
 use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
 use swoop_core::learning::{train_course, LearningConfig};
@@ -35,8 +38,9 @@ fn main() {
     lc.episode.recovery_max_deviation_m = env("EPREC", lc.episode.recovery_max_deviation_m);
     lc.iterations = env("ITER", 200.0) as usize;
     lc.sampler.refine_iterations = env("REFINE", lc.sampler.refine_iterations as f64) as usize;
-    let w_time = env("WT", lc.reward.weights[0]);
-    lc.reward.weights = [w_time, 0.5 * (1.0 - w_time), 0.5 * (1.0 - w_time)];
+    if let Ok(w_time) = std::env::var("WT").map(|v| v.parse::<f64>().expect("WT: a number")) {
+        lc.reward.weights = [w_time, 0.5 * (1.0 - w_time), 0.5 * (1.0 - w_time)];
+    }
     let passes = env("PASSES", 5.0) as usize;
     let seeds = env("SEEDS", 0.0) as u64;
     let vehicle = Vehicle::fpv250();

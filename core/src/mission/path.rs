@@ -137,8 +137,10 @@ impl PathTracker {
         (d, s)
     }
 
-    /// Nearest point of a polyline sampled every [`PATH_SPACING_M`] or so:
-    /// (distance, segment index, fraction along the segment).
+    /// Nearest point of a polyline sampled every [`PATH_SPACING_M`] or so,
+    /// within the tracker's window: (distance, segment index, fraction along
+    /// the segment). Exact but for points nearly equidistant from two parts
+    /// of the path, where the distance may be too large by the bound below.
     pub fn nearest(&mut self, points: &[Vector3<f64>], p: &Vector3<f64>) -> (f64, usize, f64) {
         let n = points.len();
         if n < 2 {
@@ -151,10 +153,11 @@ impl PathTracker {
         // Two passes, because this search is the hottest code of learning
         // (~200 segments at every control step of every episode): the nearest
         // vertex by squared distance (no division, no root), then the exact
-        // projection on the two segments that share it. The nearest point of
-        // a polyline lies on a segment next to its nearest vertex but for
-        // points within half a spacing of equidistant: the distance is then
-        // off by at most (spacing/2)²/(2·distance), 0.1 mm at 0.1 m.
+        // projection on the two segments that share it. If the true nearest
+        // point lies on another segment, one end of that segment is within
+        // s/2 of it (segments no longer than s), so the answer exceeds the
+        // true distance d by at most √(d² + (s/2)²) − d ≤ (s/2)²/(2d):
+        // 0.125 mm at d = 0.1 m for the 1 cm path. It is never below it.
         let mut nearest_vertex = (f64::INFINITY, lo);
         for (i, q) in points.iter().enumerate().take(hi + 2).skip(lo) {
             let d2 = (p - q).norm_squared();
@@ -201,21 +204,28 @@ mod tests {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// A 1 cm polyline out 0.6 m, around a 5 cm-radius U-turn, and back:
-    /// the two legs are 10 cm apart, so a query can be near both.
-    fn hairpin() -> Vec<Vector3<f64>> {
-        let mut points: Vec<Vector3<f64>> = (0..=60).map(|i| Vector3::new(i as f64 * 0.01, 0.0, 1.0)).collect();
+    /// A polyline at the path spacing, out `leg_m` along x, around a 5 cm
+    /// radius U-turn and back: the legs are 10 cm apart, so a query can be
+    /// near both.
+    fn hairpin(leg_m: f64) -> Vec<Vector3<f64>> {
+        let steps = (leg_m / PATH_SPACING_M).round() as usize;
+        let along = |i: usize| i as f64 * PATH_SPACING_M;
+        let mut points: Vec<Vector3<f64>> = (0..=steps).map(|i| Vector3::new(along(i), 0.0, 1.0)).collect();
         for k in 1..16 {
             let a = std::f64::consts::PI * k as f64 / 16.0 - std::f64::consts::FRAC_PI_2;
-            points.push(Vector3::new(0.6 + 0.05 * a.cos(), 0.05 + 0.05 * a.sin(), 1.0));
+            points.push(Vector3::new(leg_m + 0.05 * a.cos(), 0.05 + 0.05 * a.sin(), 1.0));
         }
-        points.extend((0..=60).map(|i| Vector3::new(0.6 - i as f64 * 0.01, 0.1, 1.0)));
+        points.extend((0..=steps).map(|i| Vector3::new(leg_m - along(i), 0.1, 1.0)));
         points
     }
 
     #[test]
     fn the_nearest_vertex_search_matches_every_segment_projected() {
-        let points = hairpin();
+        let points = hairpin(0.6);
+        // A fresh tracker's window (0.5 m back, 1.5 m ahead) covers all of it,
+        // so the exact answer is over every segment.
+        assert!(points.len() < (WINDOW_AHEAD_M / PATH_SPACING_M) as usize);
+        let half_spacing = PATH_SPACING_M / 2.0;
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut exact_hits = 0;
         for _ in 0..5_000 {
@@ -226,11 +236,11 @@ mod tests {
             );
             let exact = exact_distance(&points, &p);
             let (d, i, f) = PathTracker::new().nearest(&points, &p);
-            // Never nearer than the truth, and off by at most the bound of
-            // the search's comment: (spacing / 2)² / (2 · distance).
+            // Never nearer than the truth, and off by at most the search's
+            // stated bound, (spacing / 2)² / (2 · distance).
             assert!(d >= exact - 1e-12, "{d} < exact {exact} at {p:?}");
             assert!(
-                d - exact <= 0.005f64.powi(2) / (2.0 * exact) + 1e-12,
+                d - exact <= half_spacing.powi(2) / (2.0 * exact) + 1e-12,
                 "{d} vs {exact} at {p:?}"
             );
             let on_path = points[i] + (points[i + 1] - points[i]) * f;
@@ -241,15 +251,46 @@ mod tests {
     }
 
     #[test]
-    fn the_tracker_follows_the_leg_it_is_on() {
-        // Flying the hairpin 2 cm off the path: the tracker must stay on the
-        // outgoing leg until the turn, though the return leg is 12 cm away.
-        let points = hairpin();
+    fn the_tracker_keeps_to_its_window() {
+        // Flying the outgoing leg of a 3 m hairpin 7 cm off it, towards the
+        // return leg (then 3 cm away): the return leg is nearer, but more than
+        // the window's 1.5 m of arc ahead, so the tracker must stay on the
+        // leg it is following.
+        let points = hairpin(3.0);
+        let leg = (3.0 / PATH_SPACING_M) as usize;
         let mut tracker = PathTracker::new();
-        for (k, q) in points.iter().enumerate().take(60) {
-            let (d, i, _) = tracker.nearest(&points, &(q + Vector3::new(0.0, -0.02, 0.0)));
-            assert!((d - 0.02).abs() < 1e-9, "step {k}: {d}");
-            assert!(i <= 60, "step {k}: matched segment {i} of the return leg");
+        for (k, q) in points.iter().enumerate().take(200) {
+            let (d, i, _) = tracker.nearest(&points, &(q + Vector3::new(0.0, 0.07, 0.0)));
+            assert!((d - 0.07).abs() < 1e-9, "step {k}: {d}");
+            assert!(i < leg, "step {k}: matched segment {i} of the return leg");
         }
+        // A search over the whole path would have taken the return leg.
+        let p = points[100] + Vector3::new(0.0, 0.07, 0.0);
+        assert!((exact_distance(&points, &p) - 0.03).abs() < 1e-9);
+    }
+
+    #[test]
+    fn short_and_degenerate_paths_do_not_panic() {
+        let p = Vector3::new(0.3, 0.2, 0.0);
+        assert_eq!(PathTracker::new().nearest(&[], &p).0, f64::INFINITY);
+        let one = [Vector3::zeros()];
+        assert!((PathTracker::new().nearest(&one, &p).0 - p.norm()).abs() < 1e-12);
+        let two = [Vector3::zeros(), Vector3::x()];
+        let (d, i, f) = PathTracker::new().nearest(&two, &p);
+        assert!((d - 0.2).abs() < 1e-12 && i == 0 && (f - 0.3).abs() < 1e-12);
+        // A repeated vertex (a maneuver's path joined to its recovery) makes a
+        // zero-length segment; the answer keeps within the bound.
+        let mut repeated: Vec<Vector3<f64>> = (0..=20).map(|i| Vector3::x() * (i as f64 * 0.01)).collect();
+        repeated.insert(10, repeated[10]);
+        for x in [0.095, 0.1, 0.103] {
+            let q = Vector3::new(x, 0.05, 0.0);
+            let (d, _, _) = PathTracker::new().nearest(&repeated, &q);
+            assert!(
+                d >= 0.05 - 1e-12 && d - 0.05 <= 0.005f64.powi(2) / 0.1 + 1e-12,
+                "{x}: {d}"
+            );
+        }
+        let nan = Vector3::new(f64::NAN, 0.0, 0.0);
+        assert!(!PathTracker::new().nearest(&two, &nan).0.is_finite());
     }
 }

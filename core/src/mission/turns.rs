@@ -14,17 +14,9 @@ pub struct TurnRules {
     /// Corners closer than this along the path merge into one turn: a voxel
     /// path often rounds one corner with two waypoints.
     pub merge_within_m: f64,
-    /// Entry and exit lie this far before and after the corner along the path…
-    ///
-    /// 1.0 m by default. Longer maneuvers let the primitive fly the approach
-    /// and the exit fast too (agent_lab example, `SPAN`, training seed 0,
-    /// nominal flight: maze 21.3 % at 1.0 m, 23.5 % at 1.2 m, 25.8 % at
-    /// 1.4 m; racing 9.8 / 13.6 / 13.7 %), but the agent then crashed in 13
-    /// of 200 held-out seeds (1001–1200) on racing at 1.2 m and on the maze
-    /// at 1.4 m, against none at 1.0 m: the hand-backs come closer to the
-    /// next corner, where the baseline itself peaks at 0.296–0.298 m of the
-    /// 0.3 m bound on heavy seeds, and the rollout (no gusts, no noise) does
-    /// not see the difference.
+    /// Entry and exit lie this far before and after the corner along the
+    /// path (1.0 m by default: longer maneuvers made the agent faster, and
+    /// made it crash on held-out seeds: RESULTS.md section 2)…
     pub span_m: f64,
     /// …but never further than this fraction of the leg to the neighbouring
     /// corner, so consecutive turns do not overlap.
