@@ -8,6 +8,7 @@ use swoop_core::learning::{
     course_turns, flatness_prior, refine_prior, ActionRecord, EpisodeConfig, LearnedManeuver, RefineConfig,
 };
 use swoop_core::library::{Closure, Library};
+use swoop_core::maneuver::Maneuver;
 use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig};
 use swoop_core::primitive::{Primitive, Profile};
 use swoop_core::vehicle::Vehicle;
@@ -48,44 +49,50 @@ fn straight_on(nominal_duration_s: f64) -> Primitive {
     }
 }
 
+/// One visit of `primitive` with value `q`.
+fn action(primitive: Primitive, q: f64) -> ActionRecord {
+    ActionRecord {
+        primitive,
+        q,
+        visits: 1,
+    }
+}
+
+/// A library of `m`'s turns, each "learned" with the actions `actions` gives it.
+fn hand_learned(m: &Mission, actions: impl Fn(&Maneuver) -> Vec<ActionRecord>) -> Library {
+    Library {
+        maneuvers: course_turns(m)
+            .into_iter()
+            .map(|(label, man)| LearnedManeuver {
+                label,
+                state: man.state.clone(),
+                nominal_duration_s: man.nominal_duration_s,
+                actions: actions(&man),
+            })
+            .collect(),
+    }
+}
+
 #[test]
 fn when_the_best_primitive_is_vetoed_the_next_best_candidate_flies_the_turn() {
     let m = maze();
     // Each turn: the straight-on primitive at Q 2 (the switch's choice, which
     // the rollout must veto) and a refined flatness prior at Q 1.
-    let library = Library {
-        maneuvers: course_turns(&m)
-            .into_iter()
-            .map(|(label, man)| {
-                let mut actions = vec![ActionRecord {
-                    primitive: straight_on(man.nominal_duration_s),
-                    q: 2.0,
-                    visits: 1,
-                }];
-                if let Some(prior) = flatness_prior(&man, 8.0, 2) {
-                    let refined = refine_prior(
-                        &m.quad,
-                        &man,
-                        &prior,
-                        8.0,
-                        &EpisodeConfig::default(),
-                        &RefineConfig { iterations: 3 },
-                    );
-                    actions.push(ActionRecord {
-                        primitive: refined,
-                        q: 1.0,
-                        visits: 1,
-                    });
-                }
-                LearnedManeuver {
-                    label,
-                    state: man.state.clone(),
-                    nominal_duration_s: man.nominal_duration_s,
-                    actions,
-                }
-            })
-            .collect(),
-    };
+    let library = hand_learned(&m, |man| {
+        let mut actions = vec![action(straight_on(man.nominal_duration_s), 2.0)];
+        if let Some(prior) = flatness_prior(man, 8.0, 2) {
+            let refined = refine_prior(
+                &m.quad,
+                man,
+                &prior,
+                8.0,
+                &EpisodeConfig::default(),
+                &RefineConfig { iterations: 3 },
+            );
+            actions.push(action(refined, 1.0));
+        }
+        actions
+    });
     let closure = Closure::default();
     let fly_with = |candidates: usize| {
         let config = AgentConfig {
@@ -132,21 +139,7 @@ fn a_confident_primitive_that_would_crash_is_vetoed_and_the_flight_is_safe() {
     let m = maze();
     // Every turn "learned" with a primitive that ignores it. Q is positive,
     // so the switch is confident; the rollout must see it run into the maze.
-    let library = Library {
-        maneuvers: course_turns(&m)
-            .into_iter()
-            .map(|(label, man)| LearnedManeuver {
-                label,
-                state: man.state.clone(),
-                nominal_duration_s: man.nominal_duration_s,
-                actions: vec![ActionRecord {
-                    primitive: straight_on(man.nominal_duration_s),
-                    q: 1.0,
-                    visits: 1,
-                }],
-            })
-            .collect(),
-    };
+    let library = hand_learned(&m, |man| vec![action(straight_on(man.nominal_duration_s), 1.0)]);
     let (report, _) = fly(
         &m,
         &mut AgentPilot::new(&m, &library, &Closure::default()),
