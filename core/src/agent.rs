@@ -230,7 +230,11 @@ impl<'a> AgentPilot<'a> {
     /// the switch what it would do there, as the flight will: if that turn's
     /// primitive passes its own rollout from the predicted state, the agent
     /// will fly it and this rollout is done; otherwise the geometric
-    /// controller flies the next turn here too, as it would then.
+    /// controller flies the next turn here too, as it would then, and the
+    /// rollout goes on through the turn after it (and so on, within
+    /// [`MAX_ROLLOUT_RECOVERY_S`]) asking the switch again there. Stopping at
+    /// the first vetoed turn let a nominal racing flight crash: a hand-back
+    /// tracked through a geometric turn 13 swung 0.3 m wide in turn 14.
     #[allow(clippy::too_many_arguments)]
     fn rollout(
         &self,
@@ -256,15 +260,20 @@ impl<'a> AgentPilot<'a> {
         // that leaves the vehicle a little off can still be tracked on a
         // straight, and then swing past the bound in the next corner, where
         // the geometric controller at its limit has no margin left.
-        let through_next_s = mission
-            .turns
-            .get(k + 1)
-            .map_or(0.0, |next| next.exit_ref_time_s - turn.exit_ref_time_s)
-            .min(MAX_ROLLOUT_RECOVERY_S);
-        let recovery_s = self.config.rollout_recovery_s.max(through_next_s);
-        let steps = ((duration + recovery_s) / dt).round() as usize;
-        let mut looked_ahead = false;
-        for step in 0..steps {
+        let through = |j: usize| -> usize {
+            let through_s = mission
+                .turns
+                .get(j)
+                .map_or(0.0, |next| next.exit_ref_time_s - turn.exit_ref_time_s)
+                .min(MAX_ROLLOUT_RECOVERY_S);
+            let recovery_s = self.config.rollout_recovery_s.max(through_s);
+            ((duration + recovery_s) / dt).round() as usize
+        };
+        let mut steps = through(k + 1);
+        // The next turn the rollout has not yet asked the switch about.
+        let mut next_k = k + 1;
+        let mut step = 0;
+        while step < steps {
             let tau = step as f64 * dt;
             if step % every == 0 {
                 cmd = if tau < duration {
@@ -274,18 +283,22 @@ impl<'a> AgentPilot<'a> {
                     pilot.track(mission, &state, &reference)
                 };
                 let (deviation, progress_m) = tracker.update(&mission.path, &state.position_m);
-                if tau >= duration && lookahead > 0 && !looked_ahead {
-                    if let Some(next) = mission.turns.get(k + 1).filter(|n| progress_m >= n.entry_arc_m) {
-                        looked_ahead = true;
+                if tau >= duration && lookahead > 0 {
+                    if let Some(next) = mission.turns.get(next_k).filter(|n| progress_m >= n.entry_arc_m) {
                         let midway = next.exit_arc_m - 0.5 * (next.exit_arc_m - next.entry_arc_m);
                         if progress_m <= midway
                             && self
-                                .choose(mission, k + 1, &state, t_s + tau, lookahead - 1)
+                                .choose(mission, next_k, &state, t_s + tau, lookahead - 1)
                                 .1
                                 .is_some()
                         {
                             return Ok(());
                         }
+                        // The switch leaves that turn to the geometric
+                        // controller: follow it through the turn after, too,
+                        // since the hand-back's error can still be there.
+                        next_k += 1;
+                        steps = steps.max(through(next_k));
                     }
                 }
                 if deviation > self.config.rollout_max_deviation_m {
@@ -299,6 +312,7 @@ impl<'a> AgentPilot<'a> {
                 return Err(format!("rollout predicts {crash} {}", phase(tau, duration)));
             }
             state = model.step(&state, &cmd, &crate::dynamics::Environment::default(), dt);
+            step += 1;
         }
         Ok(())
     }

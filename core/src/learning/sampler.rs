@@ -112,7 +112,7 @@ struct FlatnessSamples {
 /// the classic forward/backward pass over the path's curvature, entering at
 /// the maneuver's entry speed and leaving no faster than `EXIT_SPEED_FACTOR`
 /// times the nominal exit speed (the geometric controller takes over there and
-/// should not have to brake hard).
+/// brakes to the reference).
 fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Vec<f64>> {
     let n = pts.len();
     if n < 12 {
@@ -174,7 +174,18 @@ fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Ve
 }
 
 /// The exit speed bound of [`fast_timing`], relative to the nominal exit speed.
-pub const EXIT_SPEED_FACTOR: f64 = 1.1;
+///
+/// A primitive that need not slow down to the nominal exit speed is shorter,
+/// and what it saves is kept: the reference resumes at the local goal, the
+/// vehicle is ahead of it and the geometric controller brakes along the path,
+/// which costs deviation only if it also has to turn. Measured with the
+/// agent_lab example (training seeds 0 / 1 / 2, nominal flight; held-out
+/// seeds 1001–1200 for crashes, training seed 0): at 1.1 maze 21.4 / 18.4 /
+/// 15.1 %, racing 11.3 / 12.8 / 11.4 %, no crash; at 1.5 maze 26.8 / 23.0 /
+/// 21.9 %, racing 12.2 / 9.6 / 12.4 %, crashes 0 of 200 on the maze and 2 on
+/// racing (the baseline: 0 and 2); at 1.75 maze 22.6 / 23.6 / 24.3 %, racing
+/// 13.8 / 9.0 / 11.8 %, crashes 1 and 0; the lab 2.8 % at all three.
+pub const EXIT_SPEED_FACTOR: f64 = 1.5;
 
 /// The path the prior flies: the nominal one, but starting where the vehicle
 /// really enters and blending into the nominal path over its first half
