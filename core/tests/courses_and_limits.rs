@@ -153,3 +153,34 @@ fn trace_has_one_row_per_physics_step_and_the_stated_columns() {
         header.starts_with("t_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,qw,qx,qy,qz,wx_radps,wy_radps,wz_radps,w1_cmd_radps")
     );
 }
+
+#[test]
+fn a_re_timed_mission_finds_its_turns_with_its_own_rules() {
+    let course = Course::load("lab").unwrap();
+    let mut config = MissionConfig::default();
+    config.turn_rules.span_m = 0.6;
+    let m = Mission::plan(&course, &Vehicle::fpv250(), 2.0, &config).unwrap();
+    let faster = m.at_speed_scale(2.5).unwrap();
+    // Arc length does not change with time scaling, so neither do the turns'
+    // entries and exits, if the 0.6 m span is kept (the default is 1 m).
+    assert_eq!(faster.turn_rules, m.turn_rules);
+    assert_eq!(faster.turns.len(), m.turns.len());
+    for (a, b) in m.turns.iter().zip(&faster.turns) {
+        assert!(
+            (a.entry_arc_m - b.entry_arc_m).abs() < 1e-6,
+            "{} vs {}",
+            a.entry_arc_m,
+            b.entry_arc_m
+        );
+        assert!(
+            (a.exit_arc_m - b.exit_arc_m).abs() < 1e-6,
+            "{} vs {}",
+            a.exit_arc_m,
+            b.exit_arc_m
+        );
+    }
+    assert!(
+        m.turns.iter().any(|t| t.exit_arc_m - t.entry_arc_m < 1.5),
+        "the span rule was not applied"
+    );
+}

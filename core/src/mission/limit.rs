@@ -161,7 +161,7 @@ impl Mission {
             &path,
             plan.trajectory.waypoints(),
             plan.trajectory.knot_times(),
-            &super::turns::TurnRules::default(),
+            &self.turn_rules,
         );
         Ok(Mission {
             plan,

@@ -45,6 +45,9 @@ pub struct Mission {
     pub plan: Plan,
     pub path: NominalPath,
     pub turns: Vec<Turn>,
+    /// The rules `turns` were found with, kept so a re-timed copy of the
+    /// mission finds the same turns.
+    pub turn_rules: TurnRules,
     /// Obstacles and gate frames, gathered once for the per-step crash check.
     pub solids: Vec<Aabb>,
 }
@@ -79,6 +82,7 @@ impl Mission {
             plan,
             path,
             turns,
+            turn_rules: config.turn_rules,
             solids: course.solids(),
         })
     }
