@@ -1,6 +1,7 @@
 //! The agent in a course: with nothing learned it is the baseline, a
 //! primitive that would hit a wall is vetoed before it gets authority, and
-//! then the next-best candidate is tried.
+//! then the next-best candidate is tried; a hand-back is checked through
+//! every turn the baseline will fly after it.
 
 use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
@@ -14,7 +15,11 @@ use swoop_core::primitive::{Primitive, Profile};
 use swoop_core::vehicle::Vehicle;
 
 fn maze() -> Mission {
-    let course = Course::load("maze").unwrap();
+    course("maze")
+}
+
+fn course(name: &str) -> Mission {
+    let course = Course::load(name).unwrap();
     Mission::plan(
         &course,
         &Vehicle::fpv250(),
@@ -191,4 +196,29 @@ fn a_rollout_at_the_mass_corners_vetoes_what_the_nominal_one_lets_through() {
         corners < nominal_only,
         "{corners} turns flown at ±40 % vs {nominal_only}"
     );
+}
+
+#[test]
+fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline() {
+    use swoop_core::learning::{train_course, LearningConfig};
+    // Racing trained as `swoop train` does (seed 0, 5 passes): turn 12's
+    // primitive hands back into turns 13 and 14, both vetoed. A rollout that
+    // stopped at the exit of turn 13 let the nominal flight (which the
+    // rollout models exactly) swing 0.3 m wide in turn 14.
+    let m = course("racing");
+    let closure = Closure::default();
+    let library = train_course(&m, &LearningConfig::default(), 0, 2, 5, &closure, &|_| {});
+    let (report, _) = fly(
+        &m,
+        &mut AgentPilot::new(&m, &library, &closure),
+        &FlightOptions::default(),
+    );
+    assert!(report.succeeded(), "{:?}", report.crash_reason);
+    assert!(report.turns.iter().any(|t| t.authority == "primitive"));
+    let vetoed = report
+        .turns
+        .iter()
+        .filter(|t| t.decision.as_ref().is_some_and(|d| d.veto.is_some()))
+        .count();
+    assert!(vetoed >= 2, "{vetoed} turns vetoed: the case under test is gone");
 }
