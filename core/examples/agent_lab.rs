@@ -5,7 +5,8 @@
 //! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), LEG (its largest fraction of a
 //! leg), CLEAR / DEV / RECOV (the final agent's rollout checks; training passes ≥ 2 fly the
 //! default agent), CAND (candidates per turn), RMASS (rollout mass fraction), EPDEV / EPREC
-//! (episode deviation and recovery bounds), REFINE (LM steps per prior), EPSU / EPSL (the
+//! (episode deviation and recovery bounds), REFINE (LM steps per prior), AMIN / AMAX (the
+//! priors' acceleration budgets, m/s²), EPSU / EPSL (the
 //! switch's ε_u, ε_λ), WT (the reward's weight on time, the rest split between σ and δ),
 //! ITER, PASSES, SEED (training seed), SEEDS (how many disturbance seeds to fly, from
 //! SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these
@@ -38,6 +39,8 @@ fn main() {
     lc.episode.recovery_max_deviation_m = env("EPREC", lc.episode.recovery_max_deviation_m);
     lc.iterations = env("ITER", 200.0) as usize;
     lc.sampler.refine_iterations = env("REFINE", lc.sampler.refine_iterations as f64) as usize;
+    lc.sampler.accel_min_mps2 = env("AMIN", lc.sampler.accel_min_mps2);
+    lc.sampler.accel_max_mps2 = env("AMAX", lc.sampler.accel_max_mps2);
     if let Ok(w_time) = std::env::var("WT").map(|v| v.parse::<f64>().expect("WT: a number")) {
         lc.reward.weights = [w_time, 0.5 * (1.0 - w_time), 0.5 * (1.0 - w_time)];
     }

@@ -3,8 +3,10 @@
 //! then the next-best candidate is tried; a hand-back is checked through
 //! every turn the baseline will fly after it.
 
-use swoop_core::agent::{AgentConfig, AgentPilot};
+use nalgebra::Vector3;
+use swoop_core::agent::{AgentConfig, AgentPilot, MAX_ROLLOUT_RECOVERY_S};
 use swoop_core::course::Course;
+use swoop_core::geometry::Aabb;
 use swoop_core::learning::{
     course_turns, flatness_prior, refine_prior, ActionRecord, EpisodeConfig, LearnedManeuver, RefineConfig,
 };
@@ -200,25 +202,55 @@ fn a_rollout_at_the_mass_corners_vetoes_what_the_nominal_one_lets_through() {
 
 #[test]
 fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline() {
-    use swoop_core::learning::{train_course, LearningConfig};
-    // Racing trained as `swoop train` does (seed 0, 5 passes): turn 12's
-    // primitive hands back into turns 13 and 14, both vetoed. A rollout that
-    // stopped at the exit of turn 13 let the nominal flight (which the
-    // rollout models exactly) swing 0.3 m wide in turn 14.
-    let m = course("racing");
-    let closure = Closure::default();
-    let library = train_course(&m, &LearningConfig::default(), 0, 2, 5, &closure, &|_| {});
-    let (report, _) = fly(
-        &m,
-        &mut AgentPilot::new(&m, &library, &closure),
-        &FlightOptions::default(),
+    // Only turn 11 is learned (a refined flatness prior), so the switch
+    // leaves turn 12 to the baseline. A box on the path at turn 13's corner:
+    // the flight there crashes whatever flies turn 11, so a rollout of turn
+    // 11's primitive that follows the geometric controller through turn 12
+    // *and on* sees it and vetoes; one that stopped at turn 12's exit did not.
+    let k = 11;
+    let clear = maze();
+    let turns = course_turns(&clear);
+    let (label, man) = turns[k].clone();
+    let prior = flatness_prior(&man, 8.0, 2).expect("a prior for the turn");
+    let refined = refine_prior(
+        &clear.quad,
+        &man,
+        &prior,
+        8.0,
+        &EpisodeConfig::default(),
+        &RefineConfig { iterations: 3 },
     );
-    assert!(report.succeeded(), "{:?}", report.crash_reason);
-    assert!(report.turns.iter().any(|t| t.authority == "primitive"));
-    let vetoed = report
-        .turns
-        .iter()
-        .filter(|t| t.decision.as_ref().is_some_and(|d| d.veto.is_some()))
-        .count();
-    assert!(vetoed >= 2, "{vetoed} turns vetoed: the case under test is gone");
+    let library = Library {
+        maneuvers: vec![LearnedManeuver {
+            label,
+            state: man.state.clone(),
+            nominal_duration_s: man.nominal_duration_s,
+            actions: vec![action(refined, 1.0)],
+        }],
+    };
+    let closure = Closure::default();
+    let turn_k = |m: &Mission| {
+        let (report, _) = fly(
+            m,
+            &mut AgentPilot::new(m, &library, &closure),
+            &FlightOptions::default(),
+        );
+        report.turns[k].clone()
+    };
+    let flown = turn_k(&clear);
+    assert_eq!(flown.authority, "primitive", "{:?}", flown.decision);
+    let mut blocked = clear.clone();
+    let corner = blocked.turns[k + 2].corner_m;
+    assert!(
+        blocked.turns[k + 2].exit_ref_time_s - blocked.turns[k].exit_ref_time_s < MAX_ROLLOUT_RECOVERY_S,
+        "the box is beyond the rollout's reach: the case under test is gone"
+    );
+    blocked.solids.push(Aabb::new(
+        corner - Vector3::new(0.05, 0.05, 0.05),
+        corner + Vector3::new(0.05, 0.05, 0.05),
+    ));
+    let vetoed = turn_k(&blocked);
+    assert_eq!(vetoed.authority, "geometric");
+    let why = vetoed.decision.and_then(|d| d.veto).unwrap_or_default();
+    assert!(why.contains("collision") && why.contains("into the recovery"), "{why}");
 }

@@ -63,7 +63,9 @@ impl Default for RewardSpec {
 pub struct EpisodeMeasure {
     /// Execution time T.
     pub time_s: f64,
-    /// Mean deviation from the nominal path σ.
+    /// Mean deviation from the nominal path σ (from an off-path entry, from
+    /// the nominal path with the entry's offset faded out over the turn's
+    /// first half: see `run_episode`).
     pub mean_deviation_m: f64,
     /// Final deviation from the local goal δ.
     pub goal_deviation_m: f64,

@@ -190,7 +190,7 @@ pub const EXIT_SPEED_FACTOR: f64 = 1.5;
 /// The path the prior flies: the nominal one, but starting where the vehicle
 /// really enters and blending into the nominal path over its first half
 /// (smoothstep), so the prior steers an off-path entry back onto it.
-fn guide_path(m: &Maneuver) -> Vec<Vector3<f64>> {
+pub(super) fn guide_path(m: &Maneuver) -> Vec<Vector3<f64>> {
     let offset = m.entry.map_or(Vector3::zeros(), |e| e.position_m - m.path_m[0]);
     if offset.norm() < 1e-9 {
         return m.path_m.clone();
