@@ -34,8 +34,9 @@ pub struct AgentConfig {
     pub rollout_max_deviation_m: f64,
     /// Clearance beyond the collision radius the predicted flight must keep.
     pub rollout_clearance_m: f64,
-    /// How many turns ahead a rollout may hand over to the primitive the
-    /// switch would pick there (see [`AgentPilot::rollout`]).
+    /// How deep a rollout may nest the switch's choice at a later turn it
+    /// reaches (each later turn is asked once; see [`AgentPilot::rollout`]).
+    /// At depth 0 the rollout assumes the baseline flies every later turn.
     pub rollout_lookahead_turns: usize,
     /// How many of the switch's candidates (best Q first) a turn may try when
     /// the rollout vetoes the best: a primitive a little slower that keeps
@@ -98,7 +99,8 @@ fn flyer_for(mission: &Mission, m: &Maneuver, primitive: crate::primitive::Primi
     )
 }
 
-/// Longest recovery a rollout simulates, however far away the next turn ends.
+/// Longest recovery a rollout simulates, however many turns the switch leaves
+/// to the baseline after the hand-back.
 pub const MAX_ROLLOUT_RECOVERY_S: f64 = 3.0;
 
 /// Where in a rollout something happened, for the veto's explanation.
@@ -233,8 +235,15 @@ impl<'a> AgentPilot<'a> {
     /// controller flies the next turn here too, as it would then, and the
     /// rollout goes on through the turn after it (and so on, within
     /// [`MAX_ROLLOUT_RECOVERY_S`]) asking the switch again there. Stopping at
-    /// the first vetoed turn let a nominal racing flight crash: a hand-back
-    /// tracked through a geometric turn 13 swung 0.3 m wide in turn 14.
+    /// the first turn left to the baseline let a nominal racing flight crash:
+    /// a hand-back tracked through a geometric turn 13 swung 0.3 m wide in
+    /// turn 14.
+    ///
+    /// A nested rollout (`lookahead` 0) asks no one and follows the baseline
+    /// through every later turn within the cap, so that its verdict is at
+    /// least as strict as the one the flight will reach at that turn with
+    /// its own lookahead: a nested "pass" that the real choice then vetoed
+    /// would leave a hand-back error nobody checked past that turn.
     #[allow(clippy::too_many_arguments)]
     fn rollout(
         &self,
@@ -260,7 +269,7 @@ impl<'a> AgentPilot<'a> {
         // that leaves the vehicle a little off can still be tracked on a
         // straight, and then swing past the bound in the next corner, where
         // the geometric controller at its limit has no margin left.
-        let through = |j: usize| -> usize {
+        let steps_through = |j: usize| -> usize {
             let through_s = mission
                 .turns
                 .get(j)
@@ -269,7 +278,11 @@ impl<'a> AgentPilot<'a> {
             let recovery_s = self.config.rollout_recovery_s.max(through_s);
             ((duration + recovery_s) / dt).round() as usize
         };
-        let mut steps = through(k + 1);
+        let mut steps = if lookahead == 0 {
+            steps_through(mission.turns.len().saturating_sub(1))
+        } else {
+            steps_through(k + 1)
+        };
         // The next turn the rollout has not yet asked the switch about.
         let mut next_k = k + 1;
         let mut step = 0;
@@ -298,7 +311,7 @@ impl<'a> AgentPilot<'a> {
                         // controller: follow it through the turn after, too,
                         // since the hand-back's error can still be there.
                         next_k += 1;
-                        steps = steps.max(through(next_k));
+                        steps = steps.max(steps_through(next_k));
                     }
                 }
                 if deviation > self.config.rollout_max_deviation_m {

@@ -12,16 +12,12 @@ use swoop_core::learning::{
 };
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::Maneuver;
-use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig};
+use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig, PathTracker};
 use swoop_core::primitive::{Primitive, Profile};
 use swoop_core::vehicle::Vehicle;
 
 fn maze() -> Mission {
-    course("maze")
-}
-
-fn course(name: &str) -> Mission {
-    let course = Course::load(name).unwrap();
+    let course = Course::load("maze").unwrap();
     Mission::plan(
         &course,
         &Vehicle::fpv250(),
@@ -245,6 +241,15 @@ fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline()
         blocked.turns[k + 2].exit_ref_time_s - blocked.turns[k].exit_ref_time_s < MAX_ROLLOUT_RECOVERY_S,
         "the box is beyond the rollout's reach: the case under test is gone"
     );
+    // Beyond where the old rollout looked: the box keeps more than the
+    // collision radius, the rollout's clearance and its own half-diagonal
+    // (0.2 + 0.1 + 0.09 m) from the path up to turn 12's exit.
+    let (_, corner_arc_m) =
+        PathTracker::at_arc(&blocked.path, blocked.turns[k + 2].entry_arc_m).update(&blocked.path, &corner);
+    assert!(
+        corner_arc_m - blocked.turns[k + 1].exit_arc_m > 0.4,
+        "the box is within the old rollout's reach: the case under test is gone"
+    );
     blocked.solids.push(Aabb::new(
         corner - Vector3::new(0.05, 0.05, 0.05),
         corner + Vector3::new(0.05, 0.05, 0.05),
@@ -252,5 +257,6 @@ fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline()
     let vetoed = turn_k(&blocked);
     assert_eq!(vetoed.authority, "geometric");
     let why = vetoed.decision.and_then(|d| d.veto).unwrap_or_default();
-    assert!(why.contains("collision") && why.contains("into the recovery"), "{why}");
+    let the_box = format!("collision with obstacle {}", blocked.solids.len() - 1);
+    assert!(why.contains(&the_box) && why.contains("into the recovery"), "{why}");
 }

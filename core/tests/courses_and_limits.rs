@@ -162,25 +162,27 @@ fn a_re_timed_mission_finds_its_turns_with_its_own_rules() {
     let m = Mission::plan(&course, &Vehicle::fpv250(), 2.0, &config).unwrap();
     let faster = m.at_speed_scale(2.5).unwrap();
     // Arc length does not change with time scaling, so neither do the turns'
-    // entries and exits, if the 0.6 m span is kept (the default is 1 m).
-    assert_eq!(faster.turn_rules, m.turn_rules);
+    // entries and exits, if the 0.6 m span is kept (the default is 1 m). The
+    // path is sampled every centimetre: a turn may move by one sample.
     assert_eq!(faster.turns.len(), m.turns.len());
-    for (a, b) in m.turns.iter().zip(&faster.turns) {
-        assert!(
-            (a.entry_arc_m - b.entry_arc_m).abs() < 1e-6,
-            "{} vs {}",
-            a.entry_arc_m,
-            b.entry_arc_m
-        );
-        assert!(
-            (a.exit_arc_m - b.exit_arc_m).abs() < 1e-6,
-            "{} vs {}",
-            a.exit_arc_m,
-            b.exit_arc_m
-        );
-    }
+    let moved_m = |a: &Mission, b: &Mission| {
+        a.turns
+            .iter()
+            .zip(&b.turns)
+            .map(|(x, y)| {
+                (x.entry_arc_m - y.entry_arc_m)
+                    .abs()
+                    .max((x.exit_arc_m - y.exit_arc_m).abs())
+            })
+            .fold(0.0, f64::max)
+    };
     assert!(
-        m.turns.iter().any(|t| t.exit_arc_m - t.entry_arc_m < 1.5),
-        "the span rule was not applied"
+        moved_m(&m, &faster) <= 0.011,
+        "turns moved by {} m",
+        moved_m(&m, &faster)
     );
+    // …and the defaults would have found other turns (else this test could not fail).
+    let default = Mission::plan(&course, &Vehicle::fpv250(), 2.0, &MissionConfig::default()).unwrap();
+    assert_eq!(default.turns.len(), m.turns.len());
+    assert!(moved_m(&m, &default) > 0.1, "the 0.6 m span changes no turn");
 }

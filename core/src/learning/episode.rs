@@ -16,10 +16,12 @@ pub struct EpisodeConfig {
     /// The same rates as a mission flight: 1 kHz physics, 250 Hz control.
     pub physics_dt_s: f64,
     pub control_every_steps: usize,
-    /// Leaving the maneuver's path by more than this ends the episode as a
-    /// crash: σ bounds the *mean* deviation, but a flight crashes on the
-    /// largest one (0.3 m, `FlightOptions::max_deviation_m`), so a primitive
-    /// that cuts a corner by more than 0.2 m is punished as a crash.
+    /// Leaving the maneuver's path (measured as σ is, see `run_episode`) by
+    /// more than this ends the episode as a crash. 1 m by default, a bound
+    /// against runaway flights only: how far a primitive may stray in the
+    /// real course is the agent's rollout's to judge, with the walls in it
+    /// (0.25, 0.35 and 0.5 m flew the same as 1 m on all three courses,
+    /// measured in session 6 before the exit-speed and σ changes).
     pub max_deviation_m: f64,
     /// After the primitive, the geometric controller's recovery (when the
     /// maneuver carries one) is flown too and must stay this close to the
@@ -128,7 +130,8 @@ pub fn run_episode(
     // 17.7 %, maze 26.8 / 23.0 / 21.9 % → 21.8 / 27.6 / 24.8 %, the lab
     // unchanged; held-out seeds 1001–1200: no crash on any course. The
     // flight's own crash bound (0.3 m from the nominal path) is the rollout's
-    // to check, in the real course.
+    // to check, in the real course. The episode's own runaway bound
+    // (`max_deviation_m`) is measured from the same path.
     let guide = super::sampler::guide_path(maneuver);
     let (mut dev_sum, mut dev_n) = (0.0, 0usize);
     let mut cmd = nalgebra::Vector4::zeros();

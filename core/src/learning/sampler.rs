@@ -177,10 +177,12 @@ fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Ve
 ///
 /// A primitive that need not slow down to the nominal exit speed is shorter,
 /// and what it saves is kept: the reference resumes at the local goal, the
-/// vehicle is ahead of it and the geometric controller brakes along the path,
-/// which costs deviation only if it also has to turn. Measured with the
-/// agent_lab example (training seeds 0 / 1 / 2, nominal flight; held-out
-/// seeds 1001–1200 for crashes, training seed 0): at 1.1 maze 21.4 / 18.4 /
+/// vehicle, faster than the reference there, runs ahead of it and the
+/// geometric controller brakes along the path, which costs deviation only if
+/// it also has to turn. Measured with the agent_lab example (training seeds
+/// 0 / 1 / 2, nominal flight; held-out seeds 1001–1200 for crashes, training
+/// seed 0), with the rollout that follows every baseline-flown turn and σ
+/// still from the nominal path (RESULTS.md section 2): at 1.1 maze 21.4 / 18.4 /
 /// 15.1 %, racing 11.3 / 12.8 / 11.4 %, no crash; at 1.5 maze 26.8 / 23.0 /
 /// 21.9 %, racing 12.2 / 9.6 / 12.4 %, crashes 0 of 200 on the maze and 2 on
 /// racing (the baseline: 0 and 2); at 1.75 maze 22.6 / 23.6 / 24.3 %, racing
