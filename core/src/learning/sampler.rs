@@ -182,7 +182,8 @@ fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Ve
 /// it also has to turn. Measured with the agent_lab example (training seeds
 /// 0 / 1 / 2, nominal flight; held-out seeds 1001–1200 for crashes, training
 /// seed 0), with the rollout that follows every baseline-flown turn and σ
-/// still from the nominal path (RESULTS.md section 2): at 1.1 maze 21.4 / 18.4 /
+/// still from the nominal path, this constant edited for each value
+/// (RESULTS.md section 2): at 1.1 maze 21.4 / 18.4 /
 /// 15.1 %, racing 11.3 / 12.8 / 11.4 %, no crash; at 1.5 maze 26.8 / 23.0 /
 /// 21.9 %, racing 12.2 / 9.6 / 12.4 %, crashes 0 of 200 on the maze and 2 on
 /// racing (the baseline: 0 and 2); at 1.75 maze 22.6 / 23.6 / 24.3 %, racing
