@@ -34,6 +34,7 @@ fn main() {
     ac.rollout_recovery_s = env("RECOV", ac.rollout_recovery_s);
     ac.rollout_candidates = env("CAND", ac.rollout_candidates as f64) as usize;
     ac.rollout_mass_fraction = env("RMASS", ac.rollout_mass_fraction);
+    ac.rollout_lookahead_turns = env("LOOK", ac.rollout_lookahead_turns as f64) as usize;
     let mut lc = LearningConfig::default();
     lc.episode.max_deviation_m = env("EPDEV", lc.episode.max_deviation_m);
     lc.episode.recovery_max_deviation_m = env("EPREC", lc.episode.recovery_max_deviation_m);

@@ -9,6 +9,7 @@ use crate::library::{Closure, Decision, PrimitiveSource};
 use crate::maneuver::Maneuver;
 use crate::mission::{check_crash_with_margin, Authority, BaselinePilot, Command, Mission, PathTracker, Pilot};
 use nalgebra::Vector3;
+use std::cell::RefCell;
 
 /// A primitive in flight.
 #[derive(Debug, Clone)]
@@ -85,6 +86,9 @@ pub struct AgentPilot<'a> {
     shift_s: f64,
     next_turn: usize,
     active: Option<Active>,
+    /// Entry states the rollouts predicted at later turns that the library
+    /// had no confident state for, with the turn (see [`Self::unknown_entries`]).
+    unknown_entries: RefCell<Vec<(usize, State)>>,
 }
 
 /// The primitive flyer for maneuver `m`, in the world frame.
@@ -149,11 +153,24 @@ impl<'a> AgentPilot<'a> {
             shift_s: 0.0,
             next_turn: 0,
             active: None,
+            unknown_entries: RefCell::new(Vec::new()),
         }
     }
 
     pub fn decisions(&self) -> &[Option<Decision>] {
         &self.decisions
+    }
+
+    /// The states the vehicle *would* have entered later turns in, had a
+    /// hand-over the rollout checked been made, where the library knew no
+    /// close state (turn index, predicted world state), in the order met.
+    /// A primitive that leaves a turn faster makes the next turn start
+    /// faster than any flight has yet entered it; without a primitive for
+    /// that state the rollout hands the next turn to the geometric
+    /// controller, which cannot take it at that speed, and vetoes the first.
+    /// Course training learns these states too, so primitives can chain.
+    pub fn unknown_entries(&self) -> Vec<(usize, State)> {
+        self.unknown_entries.borrow().clone()
     }
 
     /// The switch at turn `k`, for a vehicle in `estimate` at its entry: its
@@ -299,13 +316,16 @@ impl<'a> AgentPilot<'a> {
                 if tau >= duration && lookahead > 0 {
                     if let Some(next) = mission.turns.get(next_k).filter(|n| progress_m >= n.entry_arc_m) {
                         let midway = next.exit_arc_m - 0.5 * (next.exit_arc_m - next.entry_arc_m);
-                        if progress_m <= midway
-                            && self
-                                .choose(mission, next_k, &state, t_s + tau, lookahead - 1)
-                                .1
-                                .is_some()
-                        {
-                            return Ok(());
+                        if progress_m <= midway {
+                            let (decision, next_flyer) = self.choose(mission, next_k, &state, t_s + tau, lookahead - 1);
+                            if next_flyer.is_some() {
+                                return Ok(());
+                            }
+                            // Unknown (and not for being off the entry point:
+                            // from there no primitive may fly the turn at all).
+                            if !decision.confident && decision.veto.is_none() {
+                                self.unknown_entries.borrow_mut().push((next_k, state));
+                            }
                         }
                         // The switch leaves that turn to the geometric
                         // controller: follow it through the turn after, too,

@@ -8,7 +8,7 @@ use swoop_core::agent::{AgentConfig, AgentPilot, MAX_ROLLOUT_RECOVERY_S};
 use swoop_core::course::Course;
 use swoop_core::geometry::Aabb;
 use swoop_core::learning::{
-    course_turns, flatness_prior, refine_prior, ActionRecord, EpisodeConfig, LearnedManeuver, RefineConfig,
+    course_turns, flatness_prior, refine_prior, states_met, ActionRecord, EpisodeConfig, LearnedManeuver, RefineConfig,
 };
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::Maneuver;
@@ -196,6 +196,39 @@ fn a_rollout_at_the_mass_corners_vetoes_what_the_nominal_one_lets_through() {
     );
 }
 
+/// A library that knows only maze turn `k`: one refined flatness prior.
+fn only_turn(m: &Mission, k: usize) -> Library {
+    let (label, man) = course_turns(m)[k].clone();
+    let prior = flatness_prior(&man, 8.0, 2).expect("a prior for the turn");
+    let refined = refine_prior(
+        &m.quad,
+        &man,
+        &prior,
+        8.0,
+        &EpisodeConfig::default(),
+        &RefineConfig { iterations: 3 },
+    );
+    Library {
+        maneuvers: vec![LearnedManeuver {
+            label,
+            state: man.state.clone(),
+            nominal_duration_s: man.nominal_duration_s,
+            actions: vec![action(refined, 1.0)],
+        }],
+    }
+}
+
+/// `m` with a 10 cm box on the path at turn `j`'s corner.
+fn boxed_at_corner(m: &Mission, j: usize) -> Mission {
+    let mut blocked = m.clone();
+    let corner = blocked.turns[j].corner_m;
+    blocked.solids.push(Aabb::new(
+        corner - Vector3::new(0.05, 0.05, 0.05),
+        corner + Vector3::new(0.05, 0.05, 0.05),
+    ));
+    blocked
+}
+
 #[test]
 fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline() {
     // Only turn 11 is learned (a refined flatness prior), so the switch
@@ -205,25 +238,7 @@ fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline()
     // *and on* sees it and vetoes; one that stopped at turn 12's exit did not.
     let k = 11;
     let clear = maze();
-    let turns = course_turns(&clear);
-    let (label, man) = turns[k].clone();
-    let prior = flatness_prior(&man, 8.0, 2).expect("a prior for the turn");
-    let refined = refine_prior(
-        &clear.quad,
-        &man,
-        &prior,
-        8.0,
-        &EpisodeConfig::default(),
-        &RefineConfig { iterations: 3 },
-    );
-    let library = Library {
-        maneuvers: vec![LearnedManeuver {
-            label,
-            state: man.state.clone(),
-            nominal_duration_s: man.nominal_duration_s,
-            actions: vec![action(refined, 1.0)],
-        }],
-    };
+    let library = only_turn(&clear, k);
     let closure = Closure::default();
     let turn_k = |m: &Mission| {
         let (report, _) = fly(
@@ -235,7 +250,7 @@ fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline()
     };
     let flown = turn_k(&clear);
     assert_eq!(flown.authority, "primitive", "{:?}", flown.decision);
-    let mut blocked = clear.clone();
+    let blocked = boxed_at_corner(&clear, k + 2);
     let corner = blocked.turns[k + 2].corner_m;
     assert!(
         blocked.turns[k + 2].exit_ref_time_s - blocked.turns[k].exit_ref_time_s < MAX_ROLLOUT_RECOVERY_S,
@@ -250,13 +265,59 @@ fn a_hand_back_is_checked_through_every_turn_the_switch_leaves_to_the_baseline()
         corner_arc_m - blocked.turns[k + 1].exit_arc_m > 0.4,
         "the box is within the old rollout's reach: the case under test is gone"
     );
-    blocked.solids.push(Aabb::new(
-        corner - Vector3::new(0.05, 0.05, 0.05),
-        corner + Vector3::new(0.05, 0.05, 0.05),
-    ));
     let vetoed = turn_k(&blocked);
     assert_eq!(vetoed.authority, "geometric");
     let why = vetoed.decision.and_then(|d| d.veto).unwrap_or_default();
     let the_box = format!("collision with obstacle {}", blocked.solids.len() - 1);
     assert!(why.contains(&the_box) && why.contains("into the recovery"), "{why}");
+}
+
+#[test]
+fn course_training_learns_the_state_a_vetoed_hand_over_would_have_entered_the_next_turn_in() {
+    // Only turn 11 is known. Its rollout reaches turn 12, which the library
+    // knows nothing about, and so records the state the primitive would
+    // have left the vehicle in there. With a box at turn 13's corner the
+    // hand-over is vetoed, so no flight enters turn 12 that way: the next
+    // training pass must learn turn 12 from the rollout's prediction too,
+    // as well as from the state the baseline really entered it in.
+    let k = 11;
+    let clear = maze();
+    let library = only_turn(&clear, k);
+    let closure = Closure::default();
+    let blocked = boxed_at_corner(&clear, k + 2);
+    let mut agent = AgentPilot::new(&blocked, &library, &closure);
+    // (The flight itself ends on the box, past turn 12's entry.)
+    let (report, _) = fly(&blocked, &mut agent, &FlightOptions::default());
+    assert_eq!(report.turns[k].authority, "geometric");
+    let predicted: Vec<f64> = agent
+        .unknown_entries()
+        .iter()
+        .filter(|(turn, _)| *turn == k + 1)
+        .map(|(_, state)| state.velocity_mps.norm())
+        .collect();
+    assert!(!predicted.is_empty(), "the rollout recorded no state at turn {}", k + 1);
+    let fresh = states_met(&blocked, &library, &closure, 2);
+    let next: Vec<(&str, f64)> = fresh
+        .iter()
+        .filter(|(label, _)| label.contains(&format!("turn {} (", k + 1)))
+        .map(|(label, m)| (label.as_str(), m.state.entry_speed_mps))
+        .collect();
+    // The flight flew the baseline up to turn 12 (nothing else is known):
+    // its real entry there is learned as before, and the prediction beside
+    // it, since the primitive would have left turn 11 faster.
+    let real: Vec<f64> = next
+        .iter()
+        .filter(|(label, _)| label.ends_with("(pass 2)"))
+        .map(|&(_, u)| u)
+        .collect();
+    assert_eq!(real.len(), 1, "{next:?}");
+    assert!(
+        predicted.iter().all(|u| u - real[0] > 0.5 * closure.epsilon_u_mps),
+        "{predicted:?} vs the baseline's {real:?}"
+    );
+    assert!(
+        next.iter()
+            .any(|(label, u)| label.ends_with("(pass 2, predicted)") && (u - predicted[0]).abs() < 1e-9),
+        "{next:?}"
+    );
 }

@@ -51,14 +51,19 @@ pub fn pass_seed(seed: u64, pass: usize) -> u64 {
 
 /// The maneuvers of pass `pass` (≥ 2): fly the agent with `library`, record
 /// the state it really enters each turn in, and keep those the library is
-/// not yet confident about, labelled with the pass.
+/// not yet confident about, labelled with the pass; then the states its
+/// rollouts predicted it would enter later turns in after a hand-over,
+/// where the library knew nothing close (labelled "predicted").
 pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass: usize) -> Vec<(String, Maneuver)> {
     let options = FlightOptions {
         record_trace: true,
         ..FlightOptions::default()
     };
-    let (report, trace) = fly(mission, &mut AgentPilot::new(mission, library, closure), &options);
+    let mut pilot = AgentPilot::new(mission, library, closure);
+    let (report, trace) = fly(mission, &mut pilot, &options);
     let mut fresh: Vec<(String, Maneuver)> = Vec::new();
+    // (turn, entry speed) of each maneuver in `fresh`.
+    let mut learned: Vec<(usize, f64)> = Vec::new();
     for (turn, seen) in mission.turns.iter().zip(&report.turns) {
         let Some(at) = seen.entry_time_s else { continue };
         let Some(row) = trace.iter().find(|r| r.t_s >= at - 1e-9) else {
@@ -73,11 +78,35 @@ pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass:
         // rollout vetoed from the state it really arrived in.
         let vetoed = seen.decision.as_ref().is_some_and(|d| d.confident && d.veto.is_some());
         if vetoed || !library.decide(&m.state, closure).confident {
+            learned.push((turn.index, m.state.entry_speed_mps));
             fresh.push((
                 format!("{} turn {} (pass {})", mission.course.name, turn.index, pass),
                 m,
             ));
         }
+    }
+    // And the states the rollouts predicted for later turns where the
+    // library knew nothing close: learning them lets the next pass hand a
+    // turn over even when the primitive leaves the next one faster than any
+    // flight has entered it. One per turn and speed band: a learned state
+    // covers entries within ε_u of it.
+    for (k, state) in pilot.unknown_entries() {
+        let Some(m) = Maneuver::of_turn(mission, &mission.turns[k]) else {
+            continue;
+        };
+        let m = m.entered_as(&state);
+        let u = m.state.entry_speed_mps;
+        let covered = learned
+            .iter()
+            .any(|&(j, v)| j == k && (v - u).abs() <= 0.5 * closure.epsilon_u_mps);
+        if covered || library.decide(&m.state, closure).confident {
+            continue;
+        }
+        learned.push((k, u));
+        fresh.push((
+            format!("{} turn {} (pass {}, predicted)", mission.course.name, k, pass),
+            m,
+        ));
     }
     fresh
 }
