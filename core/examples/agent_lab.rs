@@ -4,7 +4,8 @@
 //! `cargo run --release -p swoop-core --example agent_lab -- maze racing lab`
 //! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), LEG (its largest fraction of a
 //! leg), CLEAR / DEV / RECOV (the final agent's rollout checks; training passes ≥ 2 fly the
-//! default agent), CAND (candidates per turn), RMASS (rollout mass fraction), EPDEV / EPREC
+//! default agent), CAND (candidates per turn), RMASS (rollout mass fraction), LOOK (rollout
+//! lookahead depth), EPDEV / EPREC
 //! (episode deviation and recovery bounds), REFINE (LM steps per prior), AMIN / AMAX (the
 //! priors' acceleration budgets, m/s²), EPSU / EPSL (the
 //! switch's ε_u, ε_λ), WT (the reward's weight on time, the rest split between σ and δ),
