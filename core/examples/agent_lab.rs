@@ -4,7 +4,8 @@
 //! `cargo run --release -p swoop-core --example agent_lab -- maze racing lab`
 //! Knobs: MARGIN (planning margin, m), SPAN (turn span, m), LEG (its largest fraction of a
 //! leg), CLEAR / DEV / RECOV (the final agent's rollout checks; training passes ≥ 2 fly the
-//! default agent), CAND (candidates per turn), RMASS (rollout mass fraction), LOOK (rollout
+//! default agent), CAND (candidates per turn), RMASS (rollout mass fraction,
+//! both sides; RMASSH / RMASSL each side), LOOK (rollout
 //! lookahead depth), EPDEV / EPREC
 //! (episode deviation and recovery bounds), REFINE (LM steps per prior), AMIN / AMAX (the
 //! priors' acceleration budgets, m/s²), EPSU / EPSL (the
@@ -34,7 +35,13 @@ fn main() {
     ac.rollout_max_deviation_m = env("DEV", ac.rollout_max_deviation_m);
     ac.rollout_recovery_s = env("RECOV", ac.rollout_recovery_s);
     ac.rollout_candidates = env("CAND", ac.rollout_candidates as f64) as usize;
-    ac.rollout_mass_fraction = env("RMASS", ac.rollout_mass_fraction);
+    let symmetric = env("RMASS", f64::NAN);
+    if symmetric.is_finite() {
+        ac.rollout_heavier_fraction = symmetric;
+        ac.rollout_lighter_fraction = symmetric;
+    }
+    ac.rollout_heavier_fraction = env("RMASSH", ac.rollout_heavier_fraction);
+    ac.rollout_lighter_fraction = env("RMASSL", ac.rollout_lighter_fraction);
     ac.rollout_lookahead_turns = env("LOOK", ac.rollout_lookahead_turns as f64) as usize;
     let mut lc = LearningConfig::default();
     lc.episode.max_deviation_m = env("EPDEV", lc.episode.max_deviation_m);

@@ -41,10 +41,21 @@ impl Pilot for Timed<'_> {
 fn main() {
     for name in std::env::args().skip(1) {
         let course = Course::load(&name).unwrap();
-        let m = Mission::plan(&course, &Vehicle::fpv250(), Mission::default_speed_scale(&course), &MissionConfig::default()).unwrap();
+        let m = Mission::plan(
+            &course,
+            &Vehicle::fpv250(),
+            Mission::default_speed_scale(&course),
+            &MissionConfig::default(),
+        )
+        .unwrap();
         let closure = Closure::default();
         let lib = train_course(&m, &LearningConfig::default(), 0, 2, 5, &closure, &|_| {});
-        let mut p = Timed { inner: AgentPilot::new(&m, &lib, &closure), slow: vec![], total_s: 0.0, calls: 0 };
+        let mut p = Timed {
+            inner: AgentPilot::new(&m, &lib, &closure),
+            slow: vec![],
+            total_s: 0.0,
+            calls: 0,
+        };
         let t0 = Instant::now();
         let (r, _) = fly(&m, &mut p, &FlightOptions::default());
         let wall = t0.elapsed().as_secs_f64();

@@ -174,7 +174,8 @@ fn a_rollout_at_the_mass_corners_vetoes_what_the_nominal_one_lets_through() {
     let library = train_course(&m, &config, 0, 2, 1, &closure, &|_| {});
     let flown = |mass_fraction: f64| {
         let agent = AgentConfig {
-            rollout_mass_fraction: mass_fraction,
+            rollout_heavier_fraction: mass_fraction,
+            rollout_lighter_fraction: mass_fraction,
             ..AgentConfig::default()
         };
         let (report, _) = fly(
