@@ -37,8 +37,8 @@ pub struct AgentConfig {
     /// The planner keeps the path 0.15 m beyond the collision radius from
     /// walls, so 0.1 m left a primitive 5 cm to cut a corner by (maze turn 14:
     /// every candidate vetoed 0.56 s in); 0.06 m is the margin the deviation
-    /// bound keeps too (0.30 − 0.24 m). Maze over training seeds 0–5:
-    /// 24.5 → 25.1 % nominal, no held-out crash with the mass models below.
+    /// bound keeps too (0.30 − 0.24 m). With the mass models below, maze over
+    /// training seeds 0–5: 24.5 → 24.9 % nominal, no held-out crash.
     pub rollout_clearance_m: f64,
     /// How deep a rollout may nest the switch's choice at a later turn it
     /// reaches (each later turn is asked once; see [`AgentPilot::rollout`]).
@@ -54,7 +54,8 @@ pub struct AgentConfig {
     /// ±5 %), and a hand-back that the nominal model recovers from can leave a
     /// heavier vehicle past the bound in the next corner, where the geometric
     /// controller at its limit has no margin. The heavy side is the one that
-    /// crashes — every held-out crash so far drew a mass 4.4–5 % heavy, in a
+    /// crashes — every held-out crash so far drew a mass 4.4–5 % heavy (the
+    /// last, after the clearance change, 4.4–4.7 %), in a
     /// corner where the baseline itself peaks at 0.296–0.299 m of 0.3 — so it
     /// is checked at the disturbance model's full +5 %. With ±3.5 % (and the
     /// 0.06 m clearance) the agent crashed in 1 of 800 held-out maze flights
@@ -99,8 +100,8 @@ pub struct AgentPilot<'a> {
     shift_s: f64,
     next_turn: usize,
     active: Option<Active>,
-    /// Entry states the rollouts predicted at later turns that the library
-    /// had no confident state for, with the turn (see [`Self::unknown_entries`]).
+    /// Entry states the rollouts predicted at later turns where the switch
+    /// was not confident, with the turn (see [`Self::unknown_entries`]).
     unknown_entries: RefCell<Vec<(usize, State)>>,
 }
 
@@ -148,8 +149,12 @@ impl<'a> AgentPilot<'a> {
         let mut rollout_models = vec![mission.quad.clone()];
         let heavier = 1.0 + config.rollout_heavier_fraction;
         let lighter = 1.0 - config.rollout_lighter_fraction;
-        for k in [heavier, lighter] {
-            if k.is_finite() && k > 0.0 && k != 1.0 {
+        for (k, fraction) in [
+            (heavier, config.rollout_heavier_fraction),
+            (lighter, config.rollout_lighter_fraction),
+        ] {
+            // A zero, negative or odd fraction adds no airframe on that side.
+            if fraction > 0.0 && k.is_finite() && k > 0.0 {
                 let mut v = mission.vehicle.clone();
                 v.mass_kg *= k;
                 rollout_models.push(Quadrotor::new(v));
@@ -175,14 +180,16 @@ impl<'a> AgentPilot<'a> {
         &self.decisions
     }
 
-    /// The states the vehicle *would* have entered later turns in, had a
-    /// hand-over the rollout checked been made, where the library knew no
-    /// close state (turn index, predicted world state), in the order met.
-    /// A primitive that leaves a turn faster makes the next turn start
-    /// faster than any flight has yet entered it; without a primitive for
-    /// that state the rollout hands the next turn to the geometric
-    /// controller, which cannot take it at that speed, and vetoes the first.
-    /// Course training learns these states too, so primitives can chain.
+    /// The states the rollouts predicted the vehicle entering later turns in
+    /// (for every candidate and airframe they checked, vetoed or not) where
+    /// the switch was not confident — no ε-close state with a positive-Q,
+    /// swift primitive — as (turn index, predicted world state), in the
+    /// order met, over the pilot's life (one flight). A primitive that
+    /// leaves a turn faster makes the next turn start faster than any flight
+    /// has yet entered it; without a primitive for that state the rollout
+    /// hands the next turn to the geometric controller, which cannot take it
+    /// at that speed, and vetoes the first. Course training learns these
+    /// states too, so primitives can chain.
     pub fn unknown_entries(&self) -> Vec<(usize, State)> {
         self.unknown_entries.borrow().clone()
     }

@@ -290,6 +290,12 @@ fn course_training_learns_the_state_a_vetoed_hand_over_would_have_entered_the_ne
     // (The flight itself ends on the box, past turn 12's entry.)
     let (report, _) = fly(&blocked, &mut agent, &FlightOptions::default());
     assert_eq!(report.turns[k].authority, "geometric");
+    let why = report.turns[k]
+        .decision
+        .as_ref()
+        .and_then(|d| d.veto.clone())
+        .unwrap_or_default();
+    assert!(why.contains(&format!("obstacle {}", blocked.solids.len() - 1)), "{why}");
     let predicted: Vec<f64> = agent
         .unknown_entries()
         .iter()
@@ -314,7 +320,7 @@ fn course_training_learns_the_state_a_vetoed_hand_over_would_have_entered_the_ne
     assert_eq!(real.len(), 1, "{next:?}");
     assert!(
         predicted.iter().all(|u| u - real[0] > 0.5 * closure.epsilon_u_mps),
-        "{predicted:?} vs the baseline's {real:?}"
+        "{predicted:?} vs the baseline's {real:?}: the prediction is not faster, the case under test is gone"
     );
     assert!(
         next.iter()

@@ -4,7 +4,10 @@
 //! pass flies the agent with the library so far, records the states it
 //! really enters every turn in, and learns those too — the library grows by
 //! the states the agent meets, incrementally, as in the paper's eq (7) view
-//! of experience.
+//! of experience. It also learns the states the agent's rollouts predicted
+//! it would enter later turns in after a hand-over, where the switch was not
+//! confident: a hand-over vetoed for want of a primitive at the next turn is
+//! never flown, so no flight would ever meet those states.
 
 use super::batch::train_all;
 use super::catalog::course_turns;
@@ -53,7 +56,7 @@ pub fn pass_seed(seed: u64, pass: usize) -> u64 {
 /// the state it really enters each turn in, and keep those the library is
 /// not yet confident about, labelled with the pass; then the states its
 /// rollouts predicted it would enter later turns in after a hand-over,
-/// where the library knew nothing close (labelled "predicted").
+/// where the switch was not confident (labelled "predicted").
 pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass: usize) -> Vec<(String, Maneuver)> {
     let options = FlightOptions {
         record_trace: true,
@@ -86,10 +89,12 @@ pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass:
         }
     }
     // And the states the rollouts predicted for later turns where the
-    // library knew nothing close: learning them lets the next pass hand a
-    // turn over even when the primitive leaves the next one faster than any
-    // flight has entered it. One per turn and speed band: a learned state
-    // covers entries within ε_u of it.
+    // switch was not confident (no ε-close state with a positive-Q, swift
+    // primitive): learning them lets the next pass hand a turn over even
+    // when the primitive leaves the next one faster than any flight has
+    // entered it. One per turn and band of ε_u / 2 in entry speed (against
+    // the real entries above too), so that the states learned cover every
+    // entry speed predicted with half of ε_u to spare.
     for (k, state) in pilot.unknown_entries() {
         let Some(m) = Maneuver::of_turn(mission, &mission.turns[k]) else {
             continue;
