@@ -10,7 +10,8 @@
 //! (episode deviation and recovery bounds), REFINE (LM steps per prior), AMIN / AMAX (the
 //! priors' acceleration budgets, m/s²), EPSU / EPSL (the
 //! switch's ε_u, ε_λ), WT (the reward's weight on time, the rest split between σ and δ),
-//! ITER, PASSES, SEED (training seed), SEEDS (how many disturbance seeds to fly, from
+//! DMASS / DGUST / DJIT (the training episodes' mass fraction, gust force, entry jitter;
+//! NODIST=1 trains without disturbances), ITER, PASSES, SEED (training seed), SEEDS (how many disturbance seeds to fly, from
 //! SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these
 //! settings first), VERBOSE (per-turn decisions).
 use swoop_core::agent::{AgentConfig, AgentPilot};
@@ -52,6 +53,14 @@ fn main() {
     lc.sampler.accel_max_mps2 = env("AMAX", lc.sampler.accel_max_mps2);
     if let Ok(w_time) = std::env::var("WT").map(|v| v.parse::<f64>().expect("WT: a number")) {
         lc.reward.weights = [w_time, 0.5 * (1.0 - w_time), 0.5 * (1.0 - w_time)];
+    }
+    if let Some(level) = lc.disturbance.as_mut() {
+        level.mass_fraction = env("DMASS", level.mass_fraction);
+        level.gust_force_n = env("DGUST", level.gust_force_n);
+        level.initial_jitter_m = env("DJIT", level.initial_jitter_m);
+    }
+    if env("NODIST", 0.0) != 0.0 {
+        lc.disturbance = None;
     }
     let passes = env("PASSES", 5.0) as usize;
     let seeds = env("SEEDS", 0.0) as u64;
