@@ -3,23 +3,27 @@
 //! tracks the reference (microseconds); the slow ones are the decisions at
 //! turn entries, where the switch's candidates are rolled out (up to 4
 //! candidates × 3 airframes × up to 3 s of simulated flight, and the next
-//! turn's choice inside each). Reported: the calls over 1 ms, in ms, sorted.
+//! turn's choice inside each). Each flight is flown `RUNS` times (5) with the
+//! airframes rolled out one by one and as many times in parallel
+//! (`AgentConfig::parallel_rollouts`); the flight is deterministic, so the
+//! k-th call is the same in every run, and each call's least time over the
+//! runs is taken (the machine's noise only adds). Reported: how many calls
+//! take over 1 ms (the decisions) and the slowest three, in ms.
 //!
 //! `cargo run --release -p swoop-core --example decision_timing -- maze racing lab`
 use std::time::Instant;
-use swoop_core::agent::AgentPilot;
+use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
 use swoop_core::dynamics::State;
 use swoop_core::learning::{train_course, LearningConfig};
-use swoop_core::library::Closure;
+use swoop_core::library::{Closure, Library};
 use swoop_core::mission::{fly, Command, FlightOptions, Mission, MissionConfig, Pilot};
 use swoop_core::vehicle::Vehicle;
 
 struct Timed<'a> {
     inner: AgentPilot<'a>,
-    slow: Vec<(f64, f64)>,
-    total_s: f64,
-    calls: usize,
+    /// Wall time of every call, in s.
+    calls_s: Vec<f64>,
 }
 impl Pilot for Timed<'_> {
     fn controller_name(&self) -> &str {
@@ -28,17 +32,35 @@ impl Pilot for Timed<'_> {
     fn command(&mut self, mission: &Mission, t_s: f64, estimate: &State) -> Command {
         let t0 = Instant::now();
         let c = self.inner.command(mission, t_s, estimate);
-        let dt = t0.elapsed().as_secs_f64();
-        self.total_s += dt;
-        self.calls += 1;
-        if dt > 1e-3 {
-            self.slow.push((t_s, dt));
-        }
+        self.calls_s.push(t0.elapsed().as_secs_f64());
         c
     }
 }
 
+/// Every call's wall time in ms, in flight order.
+fn calls_ms(m: &Mission, lib: &Library, closure: &Closure, parallel_rollouts: bool) -> Vec<f64> {
+    let config = AgentConfig {
+        parallel_rollouts,
+        ..AgentConfig::default()
+    };
+    let mut p = Timed {
+        inner: AgentPilot::with_config(m, lib, closure, config),
+        calls_s: vec![],
+    };
+    fly(m, &mut p, &FlightOptions::default());
+    p.calls_s.iter().map(|s| s * 1e3).collect()
+}
+
+/// Per call, the least over the runs.
+fn least_per_call(runs: &[Vec<f64>]) -> Vec<f64> {
+    let calls = runs.iter().map(Vec::len).min().unwrap_or(0);
+    (0..calls)
+        .map(|i| runs.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min))
+        .collect()
+}
+
 fn main() {
+    let runs: usize = std::env::var("RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(5);
     for name in std::env::args().skip(1) {
         let course = Course::load(&name).unwrap();
         let m = Mission::plan(
@@ -50,23 +72,28 @@ fn main() {
         .unwrap();
         let closure = Closure::default();
         let lib = train_course(&m, &LearningConfig::default(), 0, 2, 5, &closure, &|_| {});
-        let mut p = Timed {
-            inner: AgentPilot::new(&m, &lib, &closure),
-            slow: vec![],
-            total_s: 0.0,
-            calls: 0,
-        };
-        let t0 = Instant::now();
-        let (r, _) = fly(&m, &mut p, &FlightOptions::default());
-        let wall = t0.elapsed().as_secs_f64();
-        let mut ms: Vec<f64> = p.slow.iter().map(|s| s.1 * 1e3).collect();
-        ms.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let (r, _) = fly(&m, &mut AgentPilot::new(&m, &lib, &closure), &FlightOptions::default());
+        let mut by_mode: [Vec<Vec<f64>>; 2] = [vec![], vec![]];
+        // The modes take turns, so that both meet the same spells of load.
+        for _ in 0..runs {
+            for (mode, parallel) in [false, true].into_iter().enumerate() {
+                by_mode[mode].push(calls_ms(&m, &lib, &closure, parallel));
+            }
+        }
         println!(
-            "{name}: flight {:.2} s simulated, wall {wall:.3} s, {} control calls, {} over 1 ms: {:?} ms",
+            "{name}: flight {:.2} s simulated, {} control calls",
             r.navigation_time_s.unwrap_or(f64::NAN),
-            p.calls,
-            ms.len(),
-            ms.iter().map(|x| (x * 10.0).round() / 10.0).collect::<Vec<_>>()
+            by_mode[0][0].len()
         );
+        for (parallel, all) in [false, true].into_iter().zip(&by_mode) {
+            let mut least: Vec<f64> = least_per_call(all).into_iter().filter(|ms| *ms > 1.0).collect();
+            least.sort_by(|a, b| a.total_cmp(b));
+            let slowest: Vec<f64> = least.iter().rev().take(3).map(|x| (x * 10.0).round() / 10.0).collect();
+            println!(
+                "  airframes {}: {} calls over 1 ms; slowest (least of {runs} runs): {slowest:?} ms",
+                if parallel { "in parallel" } else { "one by one " },
+                least.len()
+            );
+        }
     }
 }

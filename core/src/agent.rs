@@ -9,7 +9,7 @@ use crate::library::{Closure, Decision, PrimitiveSource};
 use crate::maneuver::Maneuver;
 use crate::mission::{check_crash_with_margin, Authority, BaselinePilot, Command, Mission, PathTracker, Pilot};
 use nalgebra::Vector3;
-use std::cell::RefCell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A primitive in flight.
 #[derive(Debug, Clone)]
@@ -65,6 +65,10 @@ pub struct AgentConfig {
     /// The light side of the rollout's airframes (see above): 3.5 %; no
     /// crash has come from a light airframe.
     pub rollout_lighter_fraction: f64,
+    /// Roll out each candidate's airframes on threads of their own at a turn
+    /// entry (see [`AgentPilot::choose`]): the same decisions, sooner on a
+    /// machine with cores to spare. `false` runs them one after the other.
+    pub parallel_rollouts: bool,
 }
 
 impl Default for AgentConfig {
@@ -78,6 +82,7 @@ impl Default for AgentConfig {
             rollout_candidates: 4,
             rollout_heavier_fraction: 0.05,
             rollout_lighter_fraction: 0.035,
+            parallel_rollouts: true,
         }
     }
 }
@@ -102,7 +107,7 @@ pub struct AgentPilot<'a> {
     active: Option<Active>,
     /// Entry states the rollouts predicted at later turns where the switch
     /// was not confident, with the turn (see [`Self::unknown_entries`]).
-    unknown_entries: RefCell<Vec<(usize, State)>>,
+    unknown_entries: Vec<(usize, State)>,
 }
 
 /// The primitive flyer for maneuver `m`, in the world frame.
@@ -116,6 +121,13 @@ fn flyer_for(mission: &Mission, m: &Maneuver, primitive: crate::primitive::Primi
         m.path_time_s.clone(),
     )
 }
+
+/// A predicted entry state at a later turn: (turn index, state).
+type TurnEntry = (usize, State);
+
+/// Says a rollout's verdict is no longer wanted (a parallel sibling before
+/// it vetoed already), so it may stop.
+type Abandoned<'a> = dyn Fn() -> bool + Sync + 'a;
 
 /// Longest recovery a rollout simulates, however many turns the switch leaves
 /// to the baseline after the hand-back.
@@ -172,7 +184,7 @@ impl<'a> AgentPilot<'a> {
             shift_s: 0.0,
             next_turn: 0,
             active: None,
-            unknown_entries: RefCell::new(Vec::new()),
+            unknown_entries: Vec::new(),
         }
     }
 
@@ -190,8 +202,8 @@ impl<'a> AgentPilot<'a> {
     /// hands the next turn to the geometric controller, which cannot take it
     /// at that speed, and vetoes the first. Course training learns these
     /// states too, so primitives can chain.
-    pub fn unknown_entries(&self) -> Vec<(usize, State)> {
-        self.unknown_entries.borrow().clone()
+    pub fn unknown_entries(&self) -> &[(usize, State)] {
+        &self.unknown_entries
     }
 
     /// The switch at turn `k`, for a vehicle in `estimate` at its entry: its
@@ -218,6 +230,17 @@ impl<'a> AgentPilot<'a> {
 
     /// The first of turn `k`'s candidates whose rollout passes, with its
     /// flyer; otherwise the switch's choice with the veto of each candidate.
+    /// The predicted unknown entries go to `unknown` (see
+    /// [`Self::unknown_entries`]).
+    ///
+    /// With `parallel`, each candidate's airframes are rolled out on threads
+    /// of their own: the decision is the slowest call of the flight (up to
+    /// 30 ms on one core, over a 50 Hz cycle; BENCHMARKS.md). The verdict and
+    /// the entries kept are those of the airframes in order up to the first
+    /// veto, exactly what the sequential check gives, so a flight does not
+    /// depend on how its threads were scheduled. Nested choices (inside a
+    /// rollout) stay sequential.
+    #[allow(clippy::too_many_arguments)]
     fn choose(
         &self,
         mission: &Mission,
@@ -225,6 +248,9 @@ impl<'a> AgentPilot<'a> {
         estimate: &State,
         t_s: f64,
         lookahead: usize,
+        unknown: &mut Vec<TurnEntry>,
+        parallel: bool,
+        abandoned: &Abandoned<'_>,
     ) -> (Decision, Option<PrimitiveFlyer>) {
         let mut ranked = self.decide(k, estimate).into_iter();
         let first = ranked.next().unwrap_or_else(not_confident);
@@ -237,10 +263,13 @@ impl<'a> AgentPilot<'a> {
                 break;
             };
             let flyer = flyer_for(mission, m, primitive);
-            let verdict = self
-                .rollout_models
-                .iter()
-                .try_for_each(|model| self.rollout(mission, model, k, estimate, t_s, &flyer, lookahead));
+            let verdict = if parallel && self.rollout_models.len() > 1 {
+                self.rollout_airframes_in_parallel(mission, k, estimate, t_s, &flyer, lookahead, unknown)
+            } else {
+                self.rollout_models.iter().try_for_each(|model| {
+                    self.rollout(mission, model, k, estimate, t_s, &flyer, lookahead, unknown, abandoned)
+                })
+            };
             match verdict {
                 Ok(()) => return (decision, Some(flyer)),
                 Err(why) => vetoes.push(why),
@@ -258,6 +287,53 @@ impl<'a> AgentPilot<'a> {
             });
         }
         (decision, None)
+    }
+
+    /// [`Self::rollout`] for every airframe at once, one thread each, with
+    /// the verdict and entries of the sequential check (see [`Self::choose`]).
+    #[allow(clippy::too_many_arguments)]
+    fn rollout_airframes_in_parallel(
+        &self,
+        mission: &Mission,
+        k: usize,
+        estimate: &State,
+        t_s: f64,
+        flyer: &PrimitiveFlyer,
+        lookahead: usize,
+        unknown: &mut Vec<TurnEntry>,
+    ) -> Result<(), String> {
+        // The first airframe (in order) that vetoed so far: the ones after it
+        // no longer matter and give up.
+        let first_veto_slot = AtomicUsize::new(usize::MAX);
+        let first_veto = &first_veto_slot;
+        let outcomes: Vec<(Result<(), String>, Vec<TurnEntry>)> = std::thread::scope(|scope| {
+            let running: Vec<_> = self
+                .rollout_models
+                .iter()
+                .enumerate()
+                .map(|(i, model)| {
+                    scope.spawn(move || {
+                        let mut seen = Vec::new();
+                        let moot = move || first_veto.load(Ordering::Relaxed) < i;
+                        let verdict =
+                            self.rollout(mission, model, k, estimate, t_s, flyer, lookahead, &mut seen, &moot);
+                        if verdict.is_err() {
+                            first_veto.fetch_min(i, Ordering::Relaxed);
+                        }
+                        (verdict, seen)
+                    })
+                })
+                .collect();
+            running
+                .into_iter()
+                .map(|thread| thread.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+                .collect()
+        });
+        for (verdict, seen) in outcomes {
+            unknown.extend(seen);
+            verdict?;
+        }
+        Ok(())
     }
 
     /// The safety check before taking authority: simulate the primitive from
@@ -292,6 +368,8 @@ impl<'a> AgentPilot<'a> {
         t_s: f64,
         flyer: &PrimitiveFlyer,
         lookahead: usize,
+        unknown: &mut Vec<TurnEntry>,
+        abandoned: &Abandoned<'_>,
     ) -> Result<(), String> {
         let mut flyer = flyer.clone();
         let turn = &mission.turns[k];
@@ -327,6 +405,9 @@ impl<'a> AgentPilot<'a> {
         while step < steps {
             let tau = step as f64 * dt;
             if step % every == 0 {
+                if abandoned() {
+                    return Err("abandoned: an airframe before this one vetoed".into());
+                }
                 cmd = if tau < duration {
                     allocate(&mission.vehicle, &flyer.wrench(tau, &state))
                 } else {
@@ -338,14 +419,23 @@ impl<'a> AgentPilot<'a> {
                     if let Some(next) = mission.turns.get(next_k).filter(|n| progress_m >= n.entry_arc_m) {
                         let midway = next.exit_arc_m - 0.5 * (next.exit_arc_m - next.entry_arc_m);
                         if progress_m <= midway {
-                            let (decision, next_flyer) = self.choose(mission, next_k, &state, t_s + tau, lookahead - 1);
+                            let (decision, next_flyer) = self.choose(
+                                mission,
+                                next_k,
+                                &state,
+                                t_s + tau,
+                                lookahead - 1,
+                                unknown,
+                                false,
+                                abandoned,
+                            );
                             if next_flyer.is_some() {
                                 return Ok(());
                             }
                             // Unknown (and not for being off the entry point:
                             // from there no primitive may fly the turn at all).
                             if !decision.confident && decision.veto.is_none() {
-                                self.unknown_entries.borrow_mut().push((next_k, state));
+                                unknown.push((next_k, state));
                             }
                         }
                         // The switch leaves that turn to the geometric
@@ -414,7 +504,18 @@ impl Pilot for AgentPilot<'_> {
             if progress_m > turn.exit_arc_m - 0.5 * (turn.exit_arc_m - turn.entry_arc_m) {
                 continue;
             }
-            let (decision, flyer) = self.choose(mission, k, estimate, t_s, self.config.rollout_lookahead_turns);
+            let mut unknown = Vec::new();
+            let (decision, flyer) = self.choose(
+                mission,
+                k,
+                estimate,
+                t_s,
+                self.config.rollout_lookahead_turns,
+                &mut unknown,
+                self.config.parallel_rollouts,
+                &|| false,
+            );
+            self.unknown_entries.extend(unknown);
             self.decisions[k] = Some(decision);
             if let (Some(mut flyer), Some(m)) = (flyer, &self.maneuvers[k]) {
                 let wrench = flyer.wrench(0.0, estimate);

@@ -115,7 +115,7 @@ impl Decision {
 
 /// What the agent asks for at a turn; implemented by the in-memory library
 /// here and, in the service, by the server's index and its remote client.
-pub trait PrimitiveSource {
+pub trait PrimitiveSource: Sync {
     fn decide(&self, state: &ManeuverState, closure: &Closure) -> Decision;
 
     /// The switch's choice followed by the next-best candidates (distinct

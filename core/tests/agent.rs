@@ -328,3 +328,42 @@ fn course_training_learns_the_state_a_vetoed_hand_over_would_have_entered_the_ne
         "{next:?}"
     );
 }
+
+#[test]
+fn rolling_out_the_airframes_in_parallel_decides_exactly_as_one_after_the_other() {
+    // Turn 11 known, turn 12 not: its rollouts record predicted entries at
+    // turn 12. With the box at turn 13's corner the nominal airframe vetoes
+    // the hand-over, and the parallel check has rolled out the other two
+    // airframes anyway: it must keep only what the sequential check saw.
+    let k = 11;
+    let clear = maze();
+    let library = only_turn(&clear, k);
+    let closure = Closure::default();
+    for (m, seed) in [
+        (clear.clone(), None),
+        (boxed_at_corner(&clear, k + 2), None),
+        (clear, Some(3)),
+    ] {
+        let flown = |parallel_rollouts: bool| {
+            let config = AgentConfig {
+                parallel_rollouts,
+                ..AgentConfig::default()
+            };
+            let mut agent = AgentPilot::with_config(&m, &library, &closure, config);
+            let options = FlightOptions {
+                seed,
+                ..FlightOptions::default()
+            };
+            let (report, _) = fly(&m, &mut agent, &options);
+            (report, agent.unknown_entries().to_vec())
+        };
+        let (one_by_one, entries_one_by_one) = flown(false);
+        let (parallel, entries_parallel) = flown(true);
+        assert!(
+            !entries_one_by_one.is_empty(),
+            "no predicted entry: the case under test is gone"
+        );
+        assert_eq!(parallel, one_by_one);
+        assert_eq!(entries_parallel, entries_one_by_one);
+    }
+}

@@ -95,7 +95,7 @@ pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass:
     // entered it. One per turn and band of ε_u / 2 in entry speed (against
     // the real entries above too), so that the states learned cover every
     // entry speed predicted with half of ε_u to spare.
-    for (k, state) in pilot.unknown_entries() {
+    for &(k, state) in pilot.unknown_entries() {
         let Some(m) = Maneuver::of_turn(mission, &mission.turns[k]) else {
             continue;
         };
