@@ -264,7 +264,7 @@ impl<'a> AgentPilot<'a> {
             };
             let flyer = flyer_for(mission, m, primitive);
             let verdict = if parallel && self.rollout_models.len() > 1 {
-                self.rollout_airframes_in_parallel(mission, k, estimate, t_s, &flyer, lookahead, unknown)
+                self.rollout_airframes_in_parallel(mission, k, estimate, t_s, &flyer, lookahead, unknown, abandoned)
             } else {
                 self.rollout_models.iter().try_for_each(|model| {
                     self.rollout(mission, model, k, estimate, t_s, &flyer, lookahead, unknown, abandoned)
@@ -301,6 +301,7 @@ impl<'a> AgentPilot<'a> {
         flyer: &PrimitiveFlyer,
         lookahead: usize,
         unknown: &mut Vec<TurnEntry>,
+        abandoned: &Abandoned<'_>,
     ) -> Result<(), String> {
         // The first airframe (in order) that vetoed so far: the ones after it
         // no longer matter and give up.
@@ -314,7 +315,7 @@ impl<'a> AgentPilot<'a> {
                 .map(|(i, model)| {
                     scope.spawn(move || {
                         let mut seen = Vec::new();
-                        let moot = move || first_veto.load(Ordering::Relaxed) < i;
+                        let moot = move || first_veto.load(Ordering::Relaxed) < i || abandoned();
                         let verdict =
                             self.rollout(mission, model, k, estimate, t_s, flyer, lookahead, &mut seen, &moot);
                         if verdict.is_err() {
