@@ -276,7 +276,7 @@ pub fn parse_non_negative(text: &str) -> Result<f64, String> {
 pub struct TuneArgs {
     #[command(flatten)]
     pub course: CourseArgs,
-    /// Store the found scale in the course file (a path, or courses/<name>.toml here).
+    /// Store the found scale in the course file (a path, or `courses/<name>.toml` here).
     #[arg(long)]
     pub write: bool,
     #[arg(long)]

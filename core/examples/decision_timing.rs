@@ -53,14 +53,22 @@ fn calls_ms(m: &Mission, lib: &Library, closure: &Closure, parallel_rollouts: bo
 
 /// Per call, the least over the runs.
 fn least_per_call(runs: &[Vec<f64>]) -> Vec<f64> {
-    let calls = runs.iter().map(Vec::len).min().unwrap_or(0);
+    let calls = runs[0].len();
+    assert!(
+        runs.iter().all(|r| r.len() == calls),
+        "the runs made different numbers of calls: the flight is not deterministic"
+    );
     (0..calls)
         .map(|i| runs.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min))
         .collect()
 }
 
 fn main() {
-    let runs: usize = std::env::var("RUNS").ok().and_then(|v| v.parse().ok()).unwrap_or(5);
+    let runs: usize = std::env::var("RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5)
+        .max(1);
     for name in std::env::args().skip(1) {
         let course = Course::load(&name).unwrap();
         let m = Mission::plan(

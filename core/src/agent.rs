@@ -41,7 +41,7 @@ pub struct AgentConfig {
     /// training seeds 0–5: 24.5 → 24.9 % nominal, no held-out crash.
     pub rollout_clearance_m: f64,
     /// How deep a rollout may nest the switch's choice at a later turn it
-    /// reaches (each later turn is asked once; see [`AgentPilot::rollout`]).
+    /// reaches (each later turn is asked once; see the rollout in `AgentPilot`).
     /// At depth 0 the rollout assumes the baseline flies every later turn.
     pub rollout_lookahead_turns: usize,
     /// How many of the switch's candidates (best Q first) a turn may try when
@@ -66,8 +66,9 @@ pub struct AgentConfig {
     /// crash has come from a light airframe.
     pub rollout_lighter_fraction: f64,
     /// Roll out each candidate's airframes on threads of their own at a turn
-    /// entry (see [`AgentPilot::choose`]): the same decisions, sooner on a
-    /// machine with cores to spare. `false` runs them one after the other.
+    /// entry: the same decisions as one after the other (the verdict and the
+    /// recorded entries of the airframes in order up to the first veto), sooner
+    /// on a machine with cores to spare. `false` runs them one after the other.
     pub parallel_rollouts: bool,
 }
 
@@ -128,6 +129,25 @@ type TurnEntry = (usize, State);
 /// Says a rollout's verdict is no longer wanted (a parallel sibling before
 /// it vetoed already), so it may stop.
 type Abandoned<'a> = dyn Fn() -> bool + Sync + 'a;
+
+/// One airframe's rollout: its verdict and the entries it recorded.
+type AirframeOutcome = (Result<(), String>, Vec<TurnEntry>);
+
+/// What the sequential check would have given: the airframes in order, each
+/// one's entries kept, up to and including the first veto. What came after
+/// it is dropped — even a panic, since the sequential check would never have
+/// run that airframe.
+fn merge_in_order(
+    outcomes: Vec<std::thread::Result<AirframeOutcome>>,
+    unknown: &mut Vec<TurnEntry>,
+) -> Result<(), String> {
+    for outcome in outcomes {
+        let (verdict, seen) = outcome.unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        unknown.extend(seen);
+        verdict?;
+    }
+    Ok(())
+}
 
 /// Longest recovery a rollout simulates, however many turns the switch leaves
 /// to the baseline after the hand-back.
@@ -307,13 +327,13 @@ impl<'a> AgentPilot<'a> {
         // no longer matter and give up.
         let first_veto_slot = AtomicUsize::new(usize::MAX);
         let first_veto = &first_veto_slot;
-        let outcomes: Vec<(Result<(), String>, Vec<TurnEntry>)> = std::thread::scope(|scope| {
+        let outcomes: Vec<std::thread::Result<AirframeOutcome>> = std::thread::scope(|scope| {
             let running: Vec<_> = self
                 .rollout_models
                 .iter()
                 .enumerate()
                 .map(|(i, model)| {
-                    scope.spawn(move || {
+                    let run = move || {
                         let mut seen = Vec::new();
                         let moot = move || first_veto.load(Ordering::Relaxed) < i || abandoned();
                         let verdict =
@@ -322,19 +342,20 @@ impl<'a> AgentPilot<'a> {
                             first_veto.fetch_min(i, Ordering::Relaxed);
                         }
                         (verdict, seen)
-                    })
+                    };
+                    // Where no thread can be had, this airframe runs here.
+                    std::thread::Builder::new().spawn_scoped(scope, run).map_err(|_| run())
                 })
                 .collect();
             running
                 .into_iter()
-                .map(|thread| thread.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+                .map(|thread| match thread {
+                    Ok(handle) => handle.join(),
+                    Err(done_here) => Ok(done_here),
+                })
                 .collect()
         });
-        for (verdict, seen) in outcomes {
-            unknown.extend(seen);
-            verdict?;
-        }
-        Ok(())
+        merge_in_order(outcomes, unknown)
     }
 
     /// The safety check before taking authority: simulate the primitive from
@@ -407,7 +428,7 @@ impl<'a> AgentPilot<'a> {
             let tau = step as f64 * dt;
             if step % every == 0 {
                 if abandoned() {
-                    return Err("abandoned: an airframe before this one vetoed".into());
+                    return Err("abandoned: its verdict is no longer needed".into());
                 }
                 cmd = if tau < duration {
                     allocate(&mission.vehicle, &flyer.wrench(tau, &state))
@@ -540,5 +561,61 @@ impl Pilot for AgentPilot<'_> {
             reference_m: reference.flat.pos,
             authority: Authority::Geometric,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry(turn: usize) -> TurnEntry {
+        (turn, State::at_rest(Vector3::new(turn as f64, 0.0, 1.0), 0.0))
+    }
+
+    fn outcome(verdict: Result<(), &str>, turns: &[usize]) -> std::thread::Result<AirframeOutcome> {
+        Ok((
+            verdict.map_err(str::to_string),
+            turns.iter().map(|t| entry(*t)).collect(),
+        ))
+    }
+
+    fn panicked() -> std::thread::Result<AirframeOutcome> {
+        Err(Box::new("a rollout panicked"))
+    }
+
+    #[test]
+    fn the_merge_keeps_the_airframes_up_to_the_first_veto_and_nothing_after() {
+        let mut unknown = Vec::new();
+        let verdict = merge_in_order(
+            vec![
+                outcome(Ok(()), &[1]),
+                outcome(Err("heavy vetoes"), &[2, 3]),
+                outcome(Err("light vetoes"), &[4]),
+            ],
+            &mut unknown,
+        );
+        assert_eq!(verdict, Err("heavy vetoes".to_string()));
+        assert_eq!(unknown, vec![entry(1), entry(2), entry(3)]);
+
+        let mut unknown = vec![entry(0)];
+        let verdict = merge_in_order(
+            vec![outcome(Ok(()), &[1]), outcome(Ok(()), &[]), outcome(Ok(()), &[2])],
+            &mut unknown,
+        );
+        assert_eq!(verdict, Ok(()));
+        assert_eq!(unknown, vec![entry(0), entry(1), entry(2)]);
+    }
+
+    #[test]
+    fn a_panic_after_the_first_veto_is_dropped_as_the_sequential_check_never_ran_it() {
+        let mut unknown = Vec::new();
+        let verdict = merge_in_order(vec![outcome(Err("nominal vetoes"), &[]), panicked()], &mut unknown);
+        assert_eq!(verdict, Err("nominal vetoes".to_string()));
+    }
+
+    #[test]
+    #[should_panic(expected = "a rollout panicked")]
+    fn a_panic_before_any_veto_is_raised() {
+        let _ = merge_in_order(vec![outcome(Ok(()), &[1]), panicked()], &mut Vec::new());
     }
 }

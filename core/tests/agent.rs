@@ -333,17 +333,20 @@ fn course_training_learns_the_state_a_vetoed_hand_over_would_have_entered_the_ne
 fn rolling_out_the_airframes_in_parallel_decides_exactly_as_one_after_the_other() {
     // Turn 11 known, turn 12 not: its rollouts record predicted entries at
     // turn 12. With the box at turn 13's corner the nominal airframe vetoes
-    // the hand-over, and the parallel check has rolled out the other two
-    // airframes anyway: it must keep only what the sequential check saw.
+    // the hand-over, and the parallel check may have rolled out the other
+    // two airframes by then: it must keep only what the sequential check saw.
+    // (Whether they got that far depends on the threads' timing; the merge
+    // itself is unit-tested in `agent`.)
     let k = 11;
     let clear = maze();
     let library = only_turn(&clear, k);
     let closure = Closure::default();
-    for (m, seed) in [
-        (clear.clone(), None),
-        (boxed_at_corner(&clear, k + 2), None),
-        (clear, Some(3)),
-    ] {
+    let cases = [
+        (clear.clone(), None, "primitive"),
+        (boxed_at_corner(&clear, k + 2), None, "geometric"),
+        (clear, Some(3), "primitive"),
+    ];
+    for (m, seed, authority) in cases {
         let flown = |parallel_rollouts: bool| {
             let config = AgentConfig {
                 parallel_rollouts,
@@ -362,6 +365,11 @@ fn rolling_out_the_airframes_in_parallel_decides_exactly_as_one_after_the_other(
         assert!(
             !entries_one_by_one.is_empty(),
             "no predicted entry: the case under test is gone"
+        );
+        assert_eq!(
+            one_by_one.turns[k].authority, authority,
+            "{:?}",
+            one_by_one.turns[k].decision
         );
         assert_eq!(parallel, one_by_one);
         assert_eq!(entries_parallel, entries_one_by_one);

@@ -5,6 +5,12 @@
 //! through its `Handle`. That is only allowed from a thread that is not
 //! itself running async code: fly on a plain thread (e.g. `main` outside any
 //! `Runtime::block_on`), never inside one.
+//!
+//! The agent rolls out its airframes on threads of their own and asks from
+//! each (the runtime is multi-threaded, so the calls do not wait on one
+//! another). A rollout whose verdict is then dropped has still made its
+//! lookups: they count in the call total, and a failure among them fails
+//! [`RemoteLibrary::check`] too — the conservative side.
 
 use super::connect::{describe, Remote};
 use super::convert::{closure_out, ranked_in, state_out};

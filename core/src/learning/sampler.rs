@@ -38,7 +38,7 @@ pub struct SamplerConfig {
     pub yaw_rate_step_radps: f64,
     pub duration_step_fraction: f64,
     /// Levenberg–Marquardt steps on each prior of the refined ladder (see
-    /// [`super::refine`]); 0 turns the ladder off.
+    /// `learning::refine`); 0 turns the ladder off.
     #[serde(default = "default_refine_iterations")]
     pub refine_iterations: usize,
 }
@@ -65,7 +65,7 @@ impl Default for SamplerConfig {
 }
 
 /// The first fresh actions of a maneuver: flatness priors at
-/// [`REFINED_LADDER_STEPS`] acceleration budgets from gentle to hard, each
+/// `REFINED_LADDER_STEPS` acceleration budgets from gentle to hard, each
 /// quadratic then linear, refined against a disturbance-free simulation.
 /// Deterministic: they draw nothing from the learner's random stream.
 pub fn refined_priors(
