@@ -13,7 +13,8 @@
 //! DMASS / DGUST / DJIT (the training episodes' mass fraction, gust force, entry jitter;
 //! NODIST=1 trains without disturbances), ITER, PASSES, SEED (training seed), SEEDS (how many disturbance seeds to fly, from
 //! SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these
-//! settings first), VERBOSE (per-turn decisions).
+//! settings first; RETUNE=nominal with the nominal flight as the only scenario), SCALE (fly
+//! at this speed scale), VERBOSE (per-turn decisions).
 use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
 use swoop_core::learning::{train_course, LearningConfig};
@@ -68,12 +69,18 @@ fn main() {
     for name in &courses {
         let course = Course::load(name).unwrap();
         let mut scale = Mission::default_speed_scale(&course);
-        if std::env::var("RETUNE").is_ok() {
+        if let Ok(how) = std::env::var("RETUNE") {
             let m = Mission::plan(&course, &vehicle, scale, &mc).unwrap();
-            scale = find_speed_limit(&m, &LimitSearch::default(), &FlightOptions::default())
+            let mut search = LimitSearch::default();
+            if how == "nominal" {
+                // The paper's "on its limits": the nominal flight alone.
+                search.scenarios.retain(|s| s.seed.is_none() && s.mass_scale.is_none());
+            }
+            scale = find_speed_limit(&m, &search, &FlightOptions::default())
                 .unwrap()
                 .speed_scale;
         }
+        scale = env("SCALE", scale);
         let m = Mission::plan(&course, &vehicle, scale, &mc).unwrap();
         let mut closure = Closure::default();
         closure.epsilon_u_mps = env("EPSU", closure.epsilon_u_mps);
