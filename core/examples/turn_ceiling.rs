@@ -7,7 +7,8 @@
 //! episode), and the best single turn's speed-up.
 //!
 //! `cargo run --release -p swoop-core --example turn_ceiling -- racing`
-//! (`SEEDS`: training seeds 0..SEEDS, 6 by default).
+//! (`SEEDS`: training seeds 0..SEEDS, 6 by default; `SPAN`: the turn span before and after
+//! the corner, m).
 use swoop_core::course::Course;
 use swoop_core::learning::{train_course, LearningConfig};
 use swoop_core::library::Closure;
@@ -37,13 +38,17 @@ fn fastest_per_turn(library: &swoop_core::library::Library, turns: usize, visits
 
 fn main() {
     let seeds: u64 = std::env::var("SEEDS").ok().and_then(|v| v.parse().ok()).unwrap_or(6);
+    let mut config = MissionConfig::default();
+    if let Some(span_m) = std::env::var("SPAN").ok().and_then(|v| v.parse().ok()) {
+        config.turn_rules.span_m = span_m;
+    }
     for name in std::env::args().skip(1) {
         let course = Course::load(&name).unwrap();
         let m = Mission::plan(
             &course,
             &Vehicle::fpv250(),
             Mission::default_speed_scale(&course),
-            &MissionConfig::default(),
+            &config,
         )
         .unwrap();
         let (baseline, _) = fly(&m, &mut BaselinePilot::new(&m), &FlightOptions::default());
