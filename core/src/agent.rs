@@ -123,6 +123,19 @@ fn flyer_for(mission: &Mission, m: &Maneuver, primitive: crate::primitive::Primi
     )
 }
 
+/// One candidate's hand-over as a rollout checks it: turn `k`'s primitive
+/// (`flyer`) flown from `estimate` at flight time `t_s`, with `lookahead`
+/// nested choices of later turns allowed.
+#[derive(Clone, Copy)]
+struct Handover<'h> {
+    mission: &'h Mission,
+    k: usize,
+    estimate: &'h State,
+    t_s: f64,
+    flyer: &'h PrimitiveFlyer,
+    lookahead: usize,
+}
+
 /// A predicted entry state at a later turn: (turn index, state).
 type TurnEntry = (usize, State);
 
@@ -283,12 +296,20 @@ impl<'a> AgentPilot<'a> {
                 break;
             };
             let flyer = flyer_for(mission, m, primitive);
+            let handover = Handover {
+                mission,
+                k,
+                estimate,
+                t_s,
+                flyer: &flyer,
+                lookahead,
+            };
             let verdict = if parallel && self.rollout_models.len() > 1 {
-                self.rollout_airframes_in_parallel(mission, k, estimate, t_s, &flyer, lookahead, unknown, abandoned)
+                self.rollout_airframes_in_parallel(handover, unknown, abandoned)
             } else {
-                self.rollout_models.iter().try_for_each(|model| {
-                    self.rollout(mission, model, k, estimate, t_s, &flyer, lookahead, unknown, abandoned)
-                })
+                self.rollout_models
+                    .iter()
+                    .try_for_each(|model| self.rollout(handover, model, unknown, abandoned))
             };
             match verdict {
                 Ok(()) => return (decision, Some(flyer)),
@@ -311,15 +332,9 @@ impl<'a> AgentPilot<'a> {
 
     /// [`Self::rollout`] for every airframe at once, one thread each, with
     /// the verdict and entries of the sequential check (see [`Self::choose`]).
-    #[allow(clippy::too_many_arguments)]
     fn rollout_airframes_in_parallel(
         &self,
-        mission: &Mission,
-        k: usize,
-        estimate: &State,
-        t_s: f64,
-        flyer: &PrimitiveFlyer,
-        lookahead: usize,
+        handover: Handover<'_>,
         unknown: &mut Vec<TurnEntry>,
         abandoned: &Abandoned<'_>,
     ) -> Result<(), String> {
@@ -336,8 +351,7 @@ impl<'a> AgentPilot<'a> {
                     let run = move || {
                         let mut seen = Vec::new();
                         let moot = move || first_veto.load(Ordering::Relaxed) < i || abandoned();
-                        let verdict =
-                            self.rollout(mission, model, k, estimate, t_s, flyer, lookahead, &mut seen, &moot);
+                        let verdict = self.rollout(handover, model, &mut seen, &moot);
                         if verdict.is_err() {
                             first_veto.fetch_min(i, Ordering::Relaxed);
                         }
@@ -380,19 +394,21 @@ impl<'a> AgentPilot<'a> {
     /// least as strict as the one the flight will reach at that turn with
     /// its own lookahead: a nested "pass" that the real choice then vetoed
     /// would leave a hand-back error nobody checked past that turn.
-    #[allow(clippy::too_many_arguments)]
     fn rollout(
         &self,
-        mission: &Mission,
+        handover: Handover<'_>,
         model: &Quadrotor,
-        k: usize,
-        estimate: &State,
-        t_s: f64,
-        flyer: &PrimitiveFlyer,
-        lookahead: usize,
         unknown: &mut Vec<TurnEntry>,
         abandoned: &Abandoned<'_>,
     ) -> Result<(), String> {
+        let Handover {
+            mission,
+            k,
+            estimate,
+            t_s,
+            flyer,
+            lookahead,
+        } = handover;
         let mut flyer = flyer.clone();
         let turn = &mission.turns[k];
         let dt = 1e-3;
