@@ -25,6 +25,10 @@ services:
       SWOOP_LEASE_S: "15"
       SWOOP_LOG_FORMAT: text # json for a log collector
       SWOOP_LOG: info
+      # Required on a public address: comma-separated name:role:secret
+      # (roles reader, vehicle, operator). Put it in deploy/.env, not here:
+      #   SWOOP_API_KEYS=ops:operator:<secret>,fleet:vehicle:<secret>
+      SWOOP_API_KEYS: ${SWOOP_API_KEYS:?set SWOOP_API_KEYS in deploy/.env (name:role:secret,...)}
     volumes:
       - swoop-data:/var/lib/swoop
     # SIGTERM starts a graceful shutdown; give in-flight requests and the

@@ -13,6 +13,12 @@ use std::path::PathBuf;
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// API key sent to a swoop server on every remote command.
+    #[arg(long, global = true, env = "SWOOP_API_KEY", hide_env_values = true)]
+    pub api_key: Option<String>,
+    /// CA certificate (PEM) to trust for an https:// server (default: the system's roots).
+    #[arg(long, global = true, env = "SWOOP_CA_FILE")]
+    pub ca_file: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]

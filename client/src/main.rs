@@ -30,6 +30,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    remote::credentials::set(remote::credentials::Credentials {
+        api_key: cli.api_key.clone().filter(|k| !k.trim().is_empty()),
+        ca_file: cli.ca_file.clone(),
+    });
     match commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -20,16 +20,11 @@ impl TestServer {
             .enable_all()
             .build()
             .unwrap();
-        let any: std::net::SocketAddr = "127.0.0.1:0".parse().unwrap();
         let running = runtime
-            .block_on(start(ServerConfig {
-                database: format!("sqlite://{}", dir.path().join("library.db").display()),
-                grpc_addr: any,
-                http_addr: any,
-                workers: 1,
-                lease: std::time::Duration::from_secs(15),
-                threads_per_job: 0,
-            }))
+            .block_on(start(ServerConfig::local(format!(
+                "sqlite://{}",
+                dir.path().join("library.db").display()
+            ))))
             .unwrap();
         TestServer {
             url: format!("http://{}", running.grpc_addr),

@@ -4,11 +4,14 @@
 //! adapters over it that map errors once each.
 
 pub mod app;
+pub mod auth;
 pub mod config;
 pub mod grpc;
 pub mod index;
+pub mod limits;
 pub mod metrics;
 pub mod model;
+pub mod net;
 pub mod rest;
 pub mod server;
 pub mod store;

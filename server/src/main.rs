@@ -36,8 +36,27 @@ async fn run() -> anyhow::Result<()> {
         )?;
         out.flush()?;
     }
+    #[cfg(unix)]
+    tokio::spawn(reload_keys_on_sighup(std::sync::Arc::clone(&server.app)));
     shutdown_signal().await;
     server.shutdown().await
+}
+
+/// SIGHUP: read the API keys again (config file and `SWOOP_API_KEYS`); open
+/// connections stay, and a bad file leaves the old keys in force.
+#[cfg(unix)]
+async fn reload_keys_on_sighup(app: std::sync::Arc<swoop_server::app::App>) {
+    use tokio::signal::unix::{signal, SignalKind};
+    let Ok(mut hup) = signal(SignalKind::hangup()) else {
+        tracing::error!("cannot install a SIGHUP handler: keys will not be reloaded");
+        return;
+    };
+    while hup.recv().await.is_some() {
+        match app.authority.reload() {
+            Ok(names) => tracing::info!(keys = %names.join(","), "API keys reloaded"),
+            Err(e) => tracing::error!(error = %e, "API keys not reloaded; the previous keys stay in force"),
+        }
+    }
 }
 
 async fn shutdown_signal() {

@@ -2,16 +2,28 @@
 //! listeners. Used by the `swoop-server` binary and by `swoop demo`.
 
 use crate::app::App;
+use crate::auth::{Authority, KeySource};
+use crate::limits::Limits;
 use crate::metrics::Metrics;
+use crate::net::{self, Connections, Listening};
 use crate::store::Store;
 use crate::training::{spawn_workers, WorkerConfig, Workers};
-use anyhow::Context;
+use anyhow::{bail, Context};
+use axum::http::HeaderValue;
 use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
+
+/// The certificate chain and key both listeners serve TLS with.
+#[derive(Debug, Clone)]
+pub struct TlsFiles {
+    pub cert: PathBuf,
+    pub key: PathBuf,
+}
 
 #[derive(Debug, Clone)]
 pub struct ServerConfig {
@@ -23,6 +35,37 @@ pub struct ServerConfig {
     /// Maneuvers of one job learned in parallel; 0 means the machine's
     /// cores divided among the workers.
     pub threads_per_job: usize,
+    /// Where the API keys come from (none: authentication off).
+    pub keys: KeySource,
+    /// `/metrics` needs a `reader` key.
+    pub metrics_requires_key: bool,
+    /// Serve a non-loopback address with no keys.
+    pub insecure: bool,
+    pub tls: Option<TlsFiles>,
+    /// Browser origins allowed by CORS (none: CORS off).
+    pub cors_origins: Vec<String>,
+    pub limits: Limits,
+}
+
+impl ServerConfig {
+    /// A server on `database` with both listeners on ephemeral loopback
+    /// ports, no keys and the default limits (`swoop demo`, tests).
+    pub fn local(database: impl Into<String>) -> ServerConfig {
+        ServerConfig {
+            database: database.into(),
+            grpc_addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+            http_addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+            workers: 1,
+            lease: Duration::from_secs(15),
+            threads_per_job: 0,
+            keys: KeySource::default(),
+            metrics_requires_key: false,
+            insecure: false,
+            tls: None,
+            cors_origins: Vec::new(),
+            limits: Limits::default(),
+        }
+    }
 }
 
 /// A started service. Dropping it does not stop it; call `shutdown`.
@@ -31,17 +74,58 @@ pub struct RunningServer {
     pub http_addr: SocketAddr,
     pub app: Arc<App>,
     stop: watch::Sender<bool>,
-    grpc: JoinHandle<Result<(), tonic::transport::Error>>,
-    http: JoinHandle<std::io::Result<()>>,
+    grpc: JoinHandle<()>,
+    http: JoinHandle<()>,
     workers: Workers,
+}
+
+/// With no keys, only loopback (or `--insecure`): otherwise anyone who
+/// reaches the port could wipe the library.
+fn check_exposure(config: &ServerConfig, authority: &Authority) -> anyhow::Result<()> {
+    if authority.enabled() {
+        return Ok(());
+    }
+    let exposed: Vec<String> = [config.grpc_addr, config.http_addr]
+        .iter()
+        .filter(|a| !a.ip().is_loopback())
+        .map(|a| a.to_string())
+        .collect();
+    if exposed.is_empty() {
+        return Ok(());
+    }
+    if !config.insecure {
+        bail!(
+            "refusing to listen on {} with no API keys: set SWOOP_API_KEYS or [[api_keys]] in the config, \
+             listen on 127.0.0.1, or pass --insecure",
+            exposed.join(" and ")
+        );
+    }
+    tracing::warn!(addresses = %exposed.join(" "), "--insecure: serving a non-loopback address with no API keys; anyone who reaches it can change or wipe the library");
+    Ok(())
 }
 
 /// Open the store, load the index, bind both listeners, start the workers.
 pub async fn start(config: ServerConfig) -> anyhow::Result<RunningServer> {
+    let authority = Authority::new(config.keys.clone(), config.metrics_requires_key).map_err(anyhow::Error::msg)?;
+    check_exposure(&config, &authority)?;
+    let cors_origins = config
+        .cors_origins
+        .iter()
+        .map(|o| HeaderValue::from_str(o).with_context(|| format!("CORS origin `{o}` is not a valid header value")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let tls = match &config.tls {
+        Some(files) => Some(net::tls::acceptor(&files.cert, &files.key)?),
+        None => None,
+    };
+    let nofile = net::rlimit::raise_nofile();
+    let mut limits = config.limits.clone();
+    limits.max_connections = net::rlimit::connection_cap(limits.max_connections, nofile);
+
     let store = Store::open(&config.database)
         .await
         .with_context(|| format!("cannot open the database {}", config.database))?;
-    let app = App::new(store, Arc::new(Metrics::new())).await?;
+    let metrics = Arc::new(Metrics::new());
+    let app = App::new(store, Arc::clone(&metrics), authority, limits.clone()).await?;
     let grpc_listener = TcpListener::bind(config.grpc_addr)
         .await
         .with_context(|| format!("cannot listen for gRPC on {}", config.grpc_addr))?;
@@ -52,32 +136,25 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<RunningServer> {
     let http_addr = http_listener.local_addr()?;
     let (stop, _) = watch::channel(false);
 
-    let routes = crate::grpc::routes(Arc::clone(&app)).await?;
-    let mut grpc_stop = stop.subscribe();
-    let grpc = tokio::spawn(
-        tonic::transport::Server::builder()
-            // A handler that has not answered in this time is cut off with
-            // CANCELLED; streams (WatchJob) count only until their first reply.
-            .timeout(Duration::from_secs(120))
-            .trace_fn(|req| tracing::debug_span!("grpc", method = %req.uri().path()))
-            .layer(crate::grpc::metrics_layer(&app))
-            .add_routes(routes)
-            .serve_with_incoming_shutdown(
-                tokio_stream::wrappers::TcpListenerStream::new(grpc_listener),
-                async move {
-                    let _ = grpc_stop.wait_for(|s| *s).await;
-                },
-            ),
-    );
-    let mut http_stop = stop.subscribe();
-    let router = crate::rest::router(Arc::clone(&app));
-    let http = tokio::spawn(async move {
-        axum::serve(http_listener, router)
-            .with_graceful_shutdown(async move {
-                let _ = http_stop.wait_for(|s| *s).await;
-            })
-            .await
-    });
+    let listening = Listening {
+        transport: "grpc",
+        tls,
+        limits: Arc::clone(&app.limits),
+        connections: Connections::new(limits.max_connections),
+        metrics,
+        shutdown: stop.subscribe(),
+    };
+    let grpc_service = crate::grpc::service(Arc::clone(&app)).await?;
+    let grpc = tokio::spawn(net::serve(grpc_listener, grpc_service, listening.clone()));
+    let router = crate::rest::router(Arc::clone(&app), &cors_origins);
+    let http = tokio::spawn(net::serve(
+        http_listener,
+        router,
+        Listening {
+            transport: "http",
+            ..listening
+        },
+    ));
     let workers = spawn_workers(
         Arc::clone(&app),
         WorkerConfig {
@@ -92,7 +169,19 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<RunningServer> {
             },
         },
     );
-    tracing::info!(%grpc_addr, %http_addr, workers = config.workers, database = %config.database, "swoop-server started");
+    tracing::info!(
+        %grpc_addr,
+        %http_addr,
+        tls = config.tls.is_some(),
+        api_keys = app.authority.key_count(),
+        max_connections = limits.max_connections,
+        workers = config.workers,
+        database = %config.database,
+        "swoop-server started"
+    );
+    if !app.authority.enabled() {
+        tracing::warn!("no API keys configured: authentication is off");
+    }
     Ok(RunningServer {
         grpc_addr,
         http_addr,
@@ -117,8 +206,8 @@ impl RunningServer {
         let http = self.http.await;
         self.app.store.checkpoint().await?;
         self.app.store.close().await;
-        grpc.context("gRPC server task")?.context("gRPC server")?;
-        http.context("HTTP server task")?.context("HTTP server")?;
+        grpc.context("gRPC server task")?;
+        http.context("HTTP server task")?;
         tracing::info!("stopped");
         Ok(())
     }

@@ -4,10 +4,13 @@
 //!
 //! Run with `cargo test -p swoop-server --test e2e`.
 
+mod auth;
 mod bad_input;
 mod jobs;
 mod library;
+mod limits;
 mod ops;
 mod plan;
 mod restart;
 mod support;
+mod tls;

@@ -103,6 +103,7 @@ async fn interrupted_job_resumes(how: Interruption) {
         let options = Options {
             workers: 1,
             lease_s: 1.0,
+            ..Options::default()
         };
         let mut server = Server::start_with(&dir, options.clone()).await;
         let job = submit(&server, spec()).await;

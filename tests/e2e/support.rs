@@ -74,6 +74,16 @@ impl TestDir {
 pub struct Options {
     pub workers: usize,
     pub lease_s: f64,
+    /// More flags for the binary (`--max-connections 200`, …).
+    pub args: Vec<String>,
+    /// Environment of the binary (`SWOOP_API_KEYS`, …).
+    pub env: Vec<(String, String)>,
+    /// Both listeners serve TLS; the clients trust this CA (PEM).
+    pub tls_ca: Option<Vec<u8>>,
+    /// Both listeners' host (port 0); default 127.0.0.1.
+    pub host: &'static str,
+    /// The process may exit instead of listening; the caller checks `exit_status`.
+    pub expect_exit: bool,
 }
 
 impl Default for Options {
@@ -81,6 +91,11 @@ impl Default for Options {
         Options {
             workers: 1,
             lease_s: 15.0,
+            args: Vec::new(),
+            env: Vec::new(),
+            tls_ca: None,
+            host: "127.0.0.1",
+            expect_exit: false,
         }
     }
 }
@@ -96,6 +111,21 @@ pub struct Server {
     stderr_path: PathBuf,
     channel: Channel,
     http: reqwest::Client,
+    /// "https" when the server serves TLS.
+    scheme: &'static str,
+}
+
+/// An HTTP client that trusts `ca` (PEM) when given.
+pub fn http_client(ca: Option<&[u8]>) -> reqwest::Client {
+    // reqwest is built without a crypto provider of its own: use ring's.
+    #[allow(deprecated)]
+    let _ = rustls::crypto::ring::default_provider().install_default();
+    let mut builder = reqwest::Client::builder().no_proxy().timeout(REQUEST_TIMEOUT);
+    if let Some(ca) = ca {
+        let cert = reqwest::Certificate::from_pem(ca).expect("the test CA is PEM");
+        builder = builder.tls_certs_only([cert]);
+    }
+    builder.build().expect("an HTTP client")
 }
 
 impl Drop for Server {
@@ -146,11 +176,16 @@ impl Server {
         let child = Command::new(BIN)
             .arg("--database")
             .arg(dir.database_url())
-            .args(["--grpc-addr", "127.0.0.1:0", "--http-addr", "127.0.0.1:0"])
+            .arg("--grpc-addr")
+            .arg(format!("{}:0", options.host))
+            .arg("--http-addr")
+            .arg(format!("{}:0", options.host))
             .arg("--workers")
             .arg(options.workers.to_string())
             .arg("--lease-s")
             .arg(options.lease_s.to_string())
+            .args(&options.args)
+            .envs(options.env.iter().map(|(k, v)| (k, v)))
             .env("SWOOP_LOG", "info")
             .env("NO_COLOR", "1")
             .stdin(Stdio::null())
@@ -166,11 +201,8 @@ impl Server {
             stdout_path,
             stderr_path,
             channel: Endpoint::from_static("http://127.0.0.1:1").connect_lazy(),
-            http: reqwest::Client::builder()
-                .no_proxy()
-                .timeout(REQUEST_TIMEOUT)
-                .build()
-                .expect("an HTTP client"),
+            http: http_client(options.tls_ca.as_deref()),
+            scheme: if options.tls_ca.is_some() { "https" } else { "http" },
         };
         let deadline = tokio::time::Instant::now() + START_TIMEOUT;
         let (grpc, http) = loop {
@@ -181,6 +213,9 @@ impl Server {
             }
             if let Some(status) = server.exited() {
                 server.exit = Some(status);
+                if options.expect_exit {
+                    return server;
+                }
                 panic!(
                     "swoop-server exited with {status} before listening; stderr:\n{}",
                     server.stderr()
@@ -196,12 +231,23 @@ impl Server {
         };
         server.grpc_addr = grpc;
         server.http_addr = http;
-        server.channel = Endpoint::from_shared(format!("http://{grpc}"))
+        let mut endpoint = Endpoint::from_shared(format!("{}://localhost:{}", server.scheme, grpc.port()))
             .expect("an endpoint")
             .timeout(REQUEST_TIMEOUT)
-            .connect_timeout(Duration::from_secs(30))
-            .connect_lazy();
+            .connect_timeout(Duration::from_secs(30));
+        if let Some(ca) = &options.tls_ca {
+            let tls = tonic::transport::ClientTlsConfig::new()
+                .ca_certificate(tonic::transport::Certificate::from_pem(ca))
+                .domain_name("localhost");
+            endpoint = endpoint.tls_config(tls).expect("a TLS client config");
+        }
+        server.channel = endpoint.connect_lazy();
         server
+    }
+
+    /// The exit status, once the process has ended (`Options::expect_exit`).
+    pub fn exit_status(&self) -> Option<ExitStatus> {
+        self.exit
     }
 
     fn exited(&self) -> Option<ExitStatus> {
@@ -248,7 +294,11 @@ impl Server {
     // ---- HTTP ----
 
     pub fn url(&self, path: &str) -> String {
-        format!("http://{}{}", self.http_addr, path)
+        match self.scheme {
+            // The test certificate names `localhost`.
+            "https" => format!("https://localhost:{}{}", self.http_addr.port(), path),
+            _ => format!("http://{}{}", self.http_addr, path),
+        }
     }
 
     pub fn http(&self) -> &reqwest::Client {
@@ -694,4 +744,84 @@ pub fn assert_same(grpc: &Value, rest: &Value, what: &str) {
 /// A state as the REST body wants it.
 pub fn state_body(s: &pb::ManeuverState) -> Value {
     state_json(s)
+}
+
+/// Keys of the three roles, as `SWOOP_API_KEYS` takes them.
+pub const READER_KEY: &str = "reader-secret-0123456789";
+pub const VEHICLE_KEY: &str = "vehicle-secret-0123456789";
+pub const OPERATOR_KEY: &str = "operator-secret-0123456789";
+
+pub fn three_keys() -> (String, String) {
+    (
+        "SWOOP_API_KEYS".to_string(),
+        format!("ro:reader:{READER_KEY},car:vehicle:{VEHICLE_KEY},ops:operator:{OPERATOR_KEY}"),
+    )
+}
+
+/// `req` with `authorization: Bearer key` when a key is given.
+pub fn with_key<T>(mut req: tonic::Request<T>, key: Option<&str>) -> tonic::Request<T> {
+    if let Some(key) = key {
+        req.metadata_mut()
+            .insert("authorization", format!("Bearer {key}").parse().expect("an ASCII key"));
+    }
+    req
+}
+
+impl Server {
+    /// Any request with an optional key and content type; the status, headers and body.
+    pub async fn send_as(
+        &self,
+        key: Option<&str>,
+        method: reqwest::Method,
+        path: &str,
+        body: Option<(&str, String)>,
+    ) -> (StatusCode, reqwest::header::HeaderMap, String) {
+        let what = format!("{method} {path}");
+        let mut req = self.http.request(method, self.url(path));
+        if let Some(key) = key {
+            req = req.bearer_auth(key);
+        }
+        if let Some((content_type, body)) = body {
+            req = req.header("content-type", content_type).body(body);
+        }
+        let resp = req.send().await.unwrap_or_else(|e| panic!("{what}: {e}"));
+        let headers = resp.headers().clone();
+        let (status, text) = Server::answer(resp, &what).await;
+        (status, headers, text)
+    }
+
+    /// The server's resident memory in KiB, from /proc.
+    pub fn rss_kib(&self) -> u64 {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.pid())).expect("/proc/PID/status");
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .expect("VmRSS in /proc/PID/status")
+    }
+
+    /// SIGHUP: reload the keys.
+    pub fn hangup(&self) {
+        // SAFETY: kill(2) on the pid of our own, not yet reaped, child.
+        let rc = unsafe { libc::kill(self.pid() as libc::pid_t, libc::SIGHUP) };
+        assert_eq!(rc, 0, "kill(SIGHUP) failed");
+    }
+}
+
+/// Raise this test process's descriptor limit (many sockets at once).
+pub fn raise_nofile() -> u64 {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit only read and write the struct we pass.
+    unsafe {
+        libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim);
+        lim.rlim_cur = lim.rlim_max;
+        libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim);
+    }
+    #[allow(clippy::unnecessary_cast)] // rlim_t is not u64 on every unix
+    let n = lim.rlim_cur as u64;
+    n
 }

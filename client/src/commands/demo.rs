@@ -14,8 +14,7 @@ use crate::remote::job::{self, JobRequest, JobSummary, Target};
 use crate::remote::{self, interrupt, Remote, RemoteLibrary};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use std::net::SocketAddr;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use swoop_core::course::{Course, BUILTIN};
 use swoop_core::mission::{Mission, MissionConfig};
 use swoop_core::vehicle::Vehicle;
@@ -62,15 +61,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
     interrupt::remove_on_interrupt(dir.path().to_path_buf());
     let database = format!("sqlite://{}", dir.path().join("library.db").display());
     say(format!("== starting a swoop server in-process (database {database})"));
-    let any_port: SocketAddr = "127.0.0.1:0".parse().expect("a valid address");
-    let server = runtime.block_on(start(ServerConfig {
-        database,
-        grpc_addr: any_port,
-        http_addr: any_port,
-        workers: 1,
-        lease: Duration::from_secs(15),
-        threads_per_job: 0,
-    }))?;
+    let server = runtime.block_on(start(ServerConfig::local(database)))?;
     say(format!(
         "   gRPC on http://{}, REST on http://{}",
         server.grpc_addr, server.http_addr

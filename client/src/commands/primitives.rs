@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use swoop_core::library::{Library, PrimitiveSource};
 use tokio::runtime::Runtime;
 
+#[allow(clippy::large_enum_variant)] // one per command, never moved in a loop
 pub enum Primitives {
     Local(Library),
     Remote {

@@ -2,12 +2,16 @@
 //! failure becomes one line that names the server's URL, so a user sees at
 //! once which server did not answer and why.
 
-use anyhow::{anyhow, bail, Result};
+use super::credentials::{self, Credentials};
+use anyhow::{anyhow, bail, Context, Result};
 use std::time::Duration;
 use swoop_proto::v1::library_service_client::LibraryServiceClient;
 use swoop_proto::v1::training_service_client::TrainingServiceClient;
-use tonic::transport::{Channel, Endpoint};
-use tonic::{Code, Status};
+use tonic::metadata::{Ascii, MetadataValue};
+use tonic::service::interceptor::InterceptedService;
+use tonic::service::Interceptor;
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
+use tonic::{Code, Request, Status};
 
 /// The server's default gRPC address (`swoop-server`'s default listener).
 pub const DEFAULT_SERVER: &str = "http://127.0.0.1:50051";
@@ -20,22 +24,68 @@ const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
 /// 256 MiB (its `MAX_MESSAGE_BYTES`), tonic's default would be 4 MiB.
 const MAX_MESSAGE_BYTES: usize = 256 * 1024 * 1024;
 
-/// A connected server: its URL (for messages) and the shared HTTP/2 channel.
+/// Puts the API key on every call (`authorization: Bearer KEY`).
+#[derive(Clone)]
+pub struct KeyInterceptor(Option<MetadataValue<Ascii>>);
+
+impl Interceptor for KeyInterceptor {
+    fn call(&mut self, mut request: Request<()>) -> Result<Request<()>, Status> {
+        if let Some(value) = &self.0 {
+            request.metadata_mut().insert("authorization", value.clone());
+        }
+        Ok(request)
+    }
+}
+
+/// The channel as every client uses it: with the key attached.
+pub type AuthedChannel = InterceptedService<Channel, KeyInterceptor>;
+
+/// A connected server: its URL (for messages), the shared HTTP/2 channel
+/// and the key sent with every call.
 #[derive(Clone)]
 pub struct Remote {
     url: String,
     channel: Channel,
+    key: KeyInterceptor,
 }
 
 impl Remote {
     /// Connect now, so an unreachable server fails before any work starts.
-    /// A bare `host:port` is taken as `http://host:port`.
+    /// A bare `host:port` is taken as `http://host:port`. The key and the CA
+    /// file come from `--api-key` / `SWOOP_API_KEY` and `--ca-file` / `SWOOP_CA_FILE`.
     pub async fn connect(url: &str) -> Result<Remote> {
+        Remote::connect_with(url, &credentials::get()).await
+    }
+
+    pub async fn connect_with(url: &str, credentials: &Credentials) -> Result<Remote> {
         let url = normalise(url)?;
-        let endpoint = Endpoint::from_shared(url.clone())
+        let mut endpoint = Endpoint::from_shared(url.clone())
             .map_err(|_| anyhow!("--server `{url}` is not a URL like {DEFAULT_SERVER}"))?
             .connect_timeout(CONNECT_TIMEOUT)
             .tcp_nodelay(true);
+        if url.starts_with("https://") {
+            let tls = match &credentials.ca_file {
+                Some(path) => {
+                    let pem =
+                        std::fs::read(path).with_context(|| format!("cannot read the CA file {}", path.display()))?;
+                    ClientTlsConfig::new().ca_certificate(Certificate::from_pem(pem))
+                }
+                None => ClientTlsConfig::new().with_native_roots(),
+            };
+            endpoint = endpoint
+                .tls_config(tls)
+                .map_err(|e| anyhow!("cannot set up TLS for {url}: {}", innermost(&e)))?;
+        } else if credentials.ca_file.is_some() {
+            bail!("--ca-file is for https:// servers; {url} is plain http");
+        }
+        let key = match &credentials.api_key {
+            None => KeyInterceptor(None),
+            Some(k) => KeyInterceptor(Some(
+                format!("Bearer {}", k.trim())
+                    .parse()
+                    .map_err(|_| anyhow!("--api-key: the key must be printable ASCII"))?,
+            )),
+        };
         let channel = match tokio::time::timeout(CONNECT_TIMEOUT, endpoint.connect()).await {
             Ok(Ok(channel)) => channel,
             Ok(Err(e)) => bail!("cannot reach the swoop server at {url}: {}", innermost(&e)),
@@ -44,21 +94,21 @@ impl Remote {
                 CONNECT_TIMEOUT.as_secs()
             ),
         };
-        Ok(Remote { url, channel })
+        Ok(Remote { url, channel, key })
     }
 
     pub fn url(&self) -> &str {
         &self.url
     }
 
-    pub fn library(&self) -> LibraryServiceClient<Channel> {
-        LibraryServiceClient::new(self.channel.clone())
+    pub fn library(&self) -> LibraryServiceClient<AuthedChannel> {
+        LibraryServiceClient::with_interceptor(self.channel.clone(), self.key.clone())
             .max_decoding_message_size(MAX_MESSAGE_BYTES)
             .max_encoding_message_size(MAX_MESSAGE_BYTES)
     }
 
-    pub fn training(&self) -> TrainingServiceClient<Channel> {
-        TrainingServiceClient::new(self.channel.clone())
+    pub fn training(&self) -> TrainingServiceClient<AuthedChannel> {
+        TrainingServiceClient::with_interceptor(self.channel.clone(), self.key.clone())
     }
 
     /// A failed call as one line naming the server.
@@ -113,6 +163,11 @@ pub fn describe(url: &str, status: &Status) -> String {
         Code::InvalidArgument => format!("the server at {url} refused the request: {message}"),
         Code::DeadlineExceeded => format!("the swoop server at {url} did not answer in time: {message}"),
         Code::Unimplemented => format!("the server at {url} does not offer this call (is it a swoop server?)"),
+        Code::Unauthenticated => {
+            format!("the swoop server at {url} wants an API key: {message} (set --api-key or SWOOP_API_KEY)")
+        }
+        Code::PermissionDenied => format!("the swoop server at {url} refused the key: {message}"),
+        Code::ResourceExhausted => format!("the swoop server at {url} is full: {message}"),
         code => format!("the swoop server at {url} failed ({code:?}): {message}"),
     }
 }

@@ -4,6 +4,7 @@
 
 pub mod connect;
 pub mod convert;
+pub mod credentials;
 pub mod interrupt;
 pub mod job;
 pub mod source;

@@ -160,16 +160,11 @@ mod tests {
     fn a_server_that_goes_away_gives_vetoed_decisions_not_panics() {
         let dir = tempfile::tempdir().unwrap();
         let runtime = super::super::runtime().unwrap();
-        let any: std::net::SocketAddr = "127.0.0.1:0".parse().unwrap();
         let server = runtime
-            .block_on(start(ServerConfig {
-                database: format!("sqlite://{}", dir.path().join("t.db").display()),
-                grpc_addr: any,
-                http_addr: any,
-                workers: 1,
-                lease: Duration::from_secs(15),
-                threads_per_job: 0,
-            }))
+            .block_on(start(ServerConfig::local(format!(
+                "sqlite://{}",
+                dir.path().join("t.db").display()
+            ))))
             .unwrap();
         let remote = runtime
             .block_on(Remote::connect(&format!("http://{}", server.grpc_addr)))

@@ -18,4 +18,7 @@ pub use episode::{attitude_for, entry_state, run_episode, EpisodeConfig};
 pub use refine::{refine_prior, RefineConfig};
 pub use reward::{Bounds, EpisodeMeasure, Reward, RewardSpec, BEST, PUNISHMENT};
 pub use sampler::{flatness_prior, flatness_profiles, fresh_action, perturb, refined_priors, SamplerConfig};
-pub use trainer::{continue_learning, learn_maneuver, ActionRecord, LearnedManeuver, LearningConfig};
+pub use trainer::{
+    continue_learning, continue_learning_until, learn_maneuver, learn_maneuver_until, ActionRecord, LearnedManeuver,
+    LearningConfig,
+};

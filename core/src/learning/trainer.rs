@@ -12,6 +12,7 @@ use crate::primitive::Primitive;
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearningConfig {
@@ -95,14 +96,28 @@ pub fn learn_maneuver(
     config: &LearningConfig,
     seed: u64,
 ) -> LearnedManeuver {
+    learn_maneuver_until(quad, maneuver, label, config, seed, &AtomicBool::new(false))
+        .expect("learning that is never stopped finishes")
+}
+
+/// `learn_maneuver`, giving up between episodes once `stop` is set (a
+/// canceled job): `None` then, since a partly learned maneuver is not the
+/// seed's result.
+pub fn learn_maneuver_until(
+    quad: &Quadrotor,
+    maneuver: &Maneuver,
+    label: &str,
+    config: &LearningConfig,
+    seed: u64,
+    stop: &AtomicBool,
+) -> Option<LearnedManeuver> {
     let mut learned = LearnedManeuver {
         label: label.to_string(),
         state: maneuver.state.clone(),
         nominal_duration_s: maneuver.nominal_duration_s,
         actions: Vec::new(),
     };
-    continue_learning(quad, maneuver, &mut learned, config, seed);
-    learned
+    continue_learning_until(quad, maneuver, &mut learned, config, seed, stop).then_some(learned)
 }
 
 /// More episodes on an already learned maneuver (incremental: Q values and
@@ -114,6 +129,19 @@ pub fn continue_learning(
     config: &LearningConfig,
     seed: u64,
 ) {
+    continue_learning_until(quad, maneuver, learned, config, seed, &AtomicBool::new(false));
+}
+
+/// `continue_learning` that checks `stop` before each episode; returns
+/// whether every iteration ran.
+pub fn continue_learning_until(
+    quad: &Quadrotor,
+    maneuver: &Maneuver,
+    learned: &mut LearnedManeuver,
+    config: &LearningConfig,
+    seed: u64,
+    stop: &AtomicBool,
+) -> bool {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Until some action earns a positive Q, exploration climbs from the action
     // that came closest (smallest σ + δ): −100 says an action failed, not how
@@ -126,6 +154,9 @@ pub fn continue_learning(
     ladder.retain(|p| !learned.actions.iter().any(|a| &a.primitive == p));
     ladder.reverse();
     for _ in 0..config.iterations {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
         let best = learned.best();
         let explore = best.is_none() || rng.random::<f64>() < config.epsilon;
         let index = if explore {
@@ -161,6 +192,7 @@ pub fn continue_learning(
             closest = Some((index, miss));
         }
     }
+    true
 }
 
 #[cfg(test)]

@@ -13,6 +13,30 @@ pub enum AppError {
     /// The request is valid but the server cannot do it now (e.g. shutting down).
     #[error("{0}")]
     Unavailable(String),
+    /// No key, or a key the server does not know.
+    #[error("{0}")]
+    Unauthenticated(String),
+    /// A known key whose role is not enough; the message names the role needed.
+    #[error("{0}")]
+    PermissionDenied(String),
+    /// A body or message over its limit; `field` names what was too large.
+    #[error("{field}: {message}")]
+    TooLarge { field: String, message: String },
+    /// A mutating REST request whose body is not `application/json`.
+    #[error("{0}")]
+    UnsupportedMediaType(String),
+    /// The request conflicts with the server's state (a replace while jobs run).
+    #[error("{0}")]
+    Conflict(String),
+    /// A bounded resource is full (the job queue, the watch streams); retry later.
+    #[error("{0}")]
+    Exhausted(String),
+    /// Shed at once because the server is at its concurrency limit.
+    #[error("{0}")]
+    Overloaded(String),
+    /// The request did not finish within the server's per-request timeout.
+    #[error("{0}")]
+    Timeout(String),
     #[error("internal error: {0}")]
     Internal(String),
 }
@@ -37,14 +61,20 @@ impl AppError {
         match self {
             AppError::InvalidArgument { .. } => "INVALID_ARGUMENT",
             AppError::NotFound { .. } => "NOT_FOUND",
-            AppError::Unavailable(_) => "UNAVAILABLE",
+            AppError::Unavailable(_) | AppError::Overloaded(_) => "UNAVAILABLE",
+            AppError::Unauthenticated(_) => "UNAUTHENTICATED",
+            AppError::PermissionDenied(_) => "PERMISSION_DENIED",
+            AppError::TooLarge { .. } | AppError::Exhausted(_) => "RESOURCE_EXHAUSTED",
+            AppError::UnsupportedMediaType(_) => "UNSUPPORTED_MEDIA_TYPE",
+            AppError::Conflict(_) => "FAILED_PRECONDITION",
+            AppError::Timeout(_) => "DEADLINE_EXCEEDED",
             AppError::Internal(_) => "INTERNAL",
         }
     }
 
     pub fn field(&self) -> Option<&str> {
         match self {
-            AppError::InvalidArgument { field, .. } => Some(field),
+            AppError::InvalidArgument { field, .. } | AppError::TooLarge { field, .. } => Some(field),
             _ => None,
         }
     }

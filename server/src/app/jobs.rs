@@ -16,6 +16,14 @@ const WATCH_POLL: Duration = Duration::from_millis(500);
 impl App {
     pub async fn submit_job(&self, req: &SubmitJobInput) -> AppResult<JobRecord> {
         let spec = required("spec", req.spec.as_ref())?.parse("spec")?;
+        // A bounded queue: past it, jobs would wait for hours or days.
+        let queued = self.store.queued_job_count().await?;
+        if queued >= self.limits.max_queued_jobs {
+            return Err(AppError::Exhausted(format!(
+                "the job queue is full ({queued} jobs waiting, at most {}); retry when some have run",
+                self.limits.max_queued_jobs
+            )));
+        }
         let job = self.store.create_job(&spec).await?;
         tracing::info!(job = job.id, ?spec, "job submitted");
         self.notify_job_change();
@@ -74,7 +82,14 @@ impl App {
         raw_id: i64,
     ) -> AppResult<impl Stream<Item = AppResult<JobRecord>> + Send + 'static> {
         let first = self.get_job(raw_id).await?;
+        let permit = Arc::clone(&self.watch_streams).try_acquire_owned().map_err(|_| {
+            AppError::Exhausted(format!(
+                "too many open watch streams (at most {}); poll the job instead or retry later",
+                self.limits.max_watch_streams
+            ))
+        })?;
         let watch = Watch {
+            _permit: permit,
             app: Arc::clone(self),
             changes: self.job_changes.subscribe(),
             shutdown: self.shutting_down.subscribe(),
@@ -106,6 +121,8 @@ impl App {
 }
 
 struct Watch {
+    /// Held while the stream is open (`App::watch_streams`).
+    _permit: tokio::sync::OwnedSemaphorePermit,
     app: Arc<App>,
     changes: tokio::sync::watch::Receiver<u64>,
     shutdown: tokio::sync::watch::Receiver<bool>,

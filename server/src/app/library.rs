@@ -10,6 +10,7 @@ use crate::index::Lookup;
 use crate::metrics::Gauges;
 use crate::model::{LibraryStats, ManeuverRecord, Page, PrimitiveRecord};
 use crate::store::ManeuverFilter;
+use std::sync::Arc;
 use swoop_core::learning::{BEST, PUNISHMENT};
 use swoop_core::library::Library;
 
@@ -41,7 +42,9 @@ impl App {
         Ok(answer)
     }
 
-    pub fn batch_lookup(&self, req: &BatchLookupInput) -> AppResult<Vec<LookupAnswer>> {
+    /// Many states at once: the lookups run on the blocking pool (a 10,000-
+    /// state batch is milliseconds of CPU the async threads must not spend).
+    pub async fn batch_lookup(self: &Arc<Self>, req: &BatchLookupInput) -> AppResult<Vec<LookupAnswer>> {
         if req.states.is_empty() {
             return Err(AppError::invalid("states", "needs at least one state"));
         }
@@ -58,7 +61,10 @@ impl App {
             .enumerate()
             .map(|(i, s)| s.parse(&format!("states[{i}]")))
             .collect::<AppResult<Vec<_>>>()?;
-        let answers: Vec<LookupAnswer> = states.iter().map(|s| self.index.lookup(s, &closure)).collect();
+        let app = Arc::clone(self);
+        let answers: Vec<LookupAnswer> = self
+            .on_cpu(move || states.iter().map(|s| app.index.lookup(s, &closure)).collect())
+            .await?;
         let confident = answers.iter().filter(|a| a.confident).count() as u64;
         self.metrics
             .observe_lookups(confident, answers.len() as u64 - confident);
@@ -129,6 +135,19 @@ impl App {
         let library = Library::from_json(&req.library_json, "library_json")
             .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
         let _writes = self.library_writes.lock().await;
+        if req.replace {
+            // A running job would write its next result into the replaced
+            // library: refuse, and say which jobs are in the way. Held under `library_writes`,
+            // a worker cannot commit in between.
+            let busy = self.store.running_job_ids().await?;
+            if !busy.is_empty() {
+                let ids: Vec<String> = busy.iter().map(|id| id.to_string()).collect();
+                return Err(AppError::Conflict(format!(
+                    "cannot replace the library while jobs are running (jobs {}); cancel them or wait until they end",
+                    ids.join(", ")
+                )));
+            }
+        }
         let stored = self.store.import(&library, req.replace).await?;
         let ids: Vec<i64> = stored.iter().map(|m| m.id).collect();
         if req.replace {

@@ -12,12 +12,14 @@ pub use error::{AppError, AppResult};
 pub use library::LookupAnswer;
 pub use planner::{PlanAnswer, PlannedTurnAnswer, TrajectoryPoint};
 
+use crate::auth::Authority;
 use crate::index::StateIndex;
+use crate::limits::Limits;
 use crate::metrics::Metrics;
 use crate::store::Store;
 use std::sync::Arc;
 use swoop_core::vehicle::Vehicle;
-use tokio::sync::{watch, Mutex};
+use tokio::sync::{watch, Mutex, Semaphore};
 
 /// Shared state of the running service.
 pub struct App {
@@ -36,11 +38,27 @@ pub struct App {
     /// Set when the server begins a graceful shutdown: open watch streams
     /// end, so in-flight requests can finish.
     pub shutting_down: watch::Sender<bool>,
+    /// The API keys and the check every request goes through.
+    pub authority: Authority,
+    pub limits: Arc<Limits>,
+    /// One permit per request being handled, over both transports; a request
+    /// that finds none is shed at once.
+    pub admission: Arc<Semaphore>,
+    /// One permit per open job watch stream.
+    pub watch_streams: Arc<Semaphore>,
+    /// CPU work of requests (batch lookups, plans) runs on the blocking pool
+    /// with one of these held: at most one task per core at a time.
+    pub cpu_slots: Arc<Semaphore>,
+    /// Voxels of plans in flight, in units of `PLAN_VOXELS_PER_PERMIT`.
+    pub plan_voxels: Arc<Semaphore>,
 }
+
+/// The granularity of `App::plan_voxels`.
+pub const PLAN_VOXELS_PER_PERMIT: u64 = 10_000;
 
 impl App {
     /// Build the service over an opened store: load the index from it.
-    pub async fn new(store: Store, metrics: Arc<Metrics>) -> AppResult<Arc<App>> {
+    pub async fn new(store: Store, metrics: Arc<Metrics>, authority: Authority, limits: Limits) -> AppResult<Arc<App>> {
         let all = store.load_all().await?;
         tracing::info!(maneuvers = all.len(), "state index loaded from the store");
         Ok(Arc::new(App {
@@ -52,11 +70,33 @@ impl App {
             vehicle: Vehicle::fpv250(),
             started: std::time::Instant::now(),
             shutting_down: watch::channel(false).0,
+            authority,
+            admission: Arc::new(Semaphore::new(limits.max_concurrent_requests.max(1))),
+            watch_streams: Arc::new(Semaphore::new(limits.max_watch_streams.max(1))),
+            cpu_slots: Arc::new(Semaphore::new(
+                std::thread::available_parallelism().map_or(2, |n| n.get()),
+            )),
+            plan_voxels: Arc::new(Semaphore::new(
+                (limits.max_plan_voxels_in_flight / PLAN_VOXELS_PER_PERMIT).clamp(1, u32::MAX as u64 >> 4) as usize,
+            )),
+            limits: Arc::new(limits),
         }))
     }
 
     pub fn begin_shutdown(&self) {
         let _ = self.shutting_down.send(true);
+    }
+
+    /// Run CPU work of a request on the blocking pool, one task per core at
+    /// a time, so the async threads stay free for health checks and lookups.
+    pub async fn on_cpu<T: Send + 'static>(&self, work: impl FnOnce() -> T + Send + 'static) -> AppResult<T> {
+        let _slot = Arc::clone(&self.cpu_slots)
+            .acquire_owned()
+            .await
+            .map_err(|_| AppError::Unavailable("the server is shutting down".into()))?;
+        tokio::task::spawn_blocking(work)
+            .await
+            .map_err(|e| AppError::Internal(format!("request task: {e}")))
     }
 
     pub fn notify_job_change(&self) {

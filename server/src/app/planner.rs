@@ -4,7 +4,8 @@
 
 use super::input::{self, finite, vec3, ClosureInput, PlanInput, WorldInput};
 use super::library::LookupAnswer;
-use super::{App, AppError, AppResult};
+use super::{App, AppError, AppResult, PLAN_VOXELS_PER_PERMIT};
+use crate::limits::Limits;
 use serde::Serialize;
 use std::sync::Arc;
 use swoop_core::course::{Course, CourseError, Gate, BUILTIN};
@@ -46,6 +47,11 @@ pub struct PlanAnswer {
     pub waypoints_m: Vec<[f64; 3]>,
     pub samples: Vec<TrajectoryPoint>,
     pub turns: Vec<PlannedTurnAnswer>,
+}
+
+/// The voxel budget in permits, as `App::new` sized it.
+fn budget_size(limits: &Limits) -> u32 {
+    (limits.max_plan_voxels_in_flight / PLAN_VOXELS_PER_PERMIT).clamp(1, u32::MAX as u64 >> 4) as u32
 }
 
 fn arr(v: &Vector3<f64>) -> [f64; 3] {
@@ -174,16 +180,28 @@ impl App {
             ));
         }
         let vehicle = self.vehicle.clone();
-        // Planning is CPU work (tens of ms): off the async runtime.
-        let mission = tokio::task::spawn_blocking(move || {
-            Mission::plan(&course, &vehicle, speed_scale, &MissionConfig::default())
-        })
-        .await
-        .map_err(|e| AppError::Internal(format!("planner task: {e}")))?
-        .map_err(|e| match e {
-            MissionError::SpeedScale(s) => AppError::invalid("speed_scale", format!("invalid speed scale {s}")),
-            MissionError::Plan(p) => AppError::invalid(world_field, format!("no collision-free plan: {p}")),
-        })?;
+        // The grid's memory and time grow with its voxels: plans in flight
+        // share a budget of them, and a plan waits (within its request's
+        // timeout) for its share.
+        let extent = course.bounds.max - course.bounds.min;
+        let voxels = (extent.x * extent.y * extent.z / course.grid_resolution_m.powi(3)).max(1.0);
+        let permits = (voxels as u64)
+            .div_ceil(PLAN_VOXELS_PER_PERMIT)
+            .clamp(1, u32::MAX as u64) as u32;
+        let budget = Arc::clone(&self.plan_voxels);
+        let permits = permits.min(budget_size(&self.limits));
+        let _share = budget
+            .acquire_many_owned(permits)
+            .await
+            .map_err(|_| AppError::Unavailable("the server is shutting down".into()))?;
+        // Planning is CPU work (tens of ms to seconds): on the bounded pool.
+        let mission = self
+            .on_cpu(move || Mission::plan(&course, &vehicle, speed_scale, &MissionConfig::default()))
+            .await?
+            .map_err(|e| match e {
+                MissionError::SpeedScale(s) => AppError::invalid("speed_scale", format!("invalid speed scale {s}")),
+                MissionError::Plan(p) => AppError::invalid(world_field, format!("no collision-free plan: {p}")),
+            })?;
         let trajectory = &mission.plan.trajectory;
         let duration_s = trajectory.duration_s();
         if duration_s / interval > MAX_SAMPLES {

@@ -8,7 +8,14 @@ pub fn status(e: AppError) -> Status {
     let code = match &e {
         AppError::InvalidArgument { .. } => Code::InvalidArgument,
         AppError::NotFound { .. } => Code::NotFound,
-        AppError::Unavailable(_) => Code::Unavailable,
+        AppError::Unavailable(_) | AppError::Overloaded(_) => Code::Unavailable,
+        AppError::Unauthenticated(_) => Code::Unauthenticated,
+        AppError::PermissionDenied(_) => Code::PermissionDenied,
+        AppError::TooLarge { .. } | AppError::Exhausted(_) => Code::ResourceExhausted,
+        // gRPC bodies are protobuf by construction; kept for completeness.
+        AppError::UnsupportedMediaType(_) => Code::InvalidArgument,
+        AppError::Conflict(_) => Code::FailedPrecondition,
+        AppError::Timeout(_) => Code::DeadlineExceeded,
         AppError::Internal(_) => Code::Internal,
     };
     let mut status = Status::new(code, e.to_string());

@@ -3,22 +3,32 @@
 
 pub mod convert;
 mod error;
+mod guard;
 mod services;
 
 pub use error::status;
 
 use crate::app::App;
-use crate::metrics::MetricsLayer;
+use crate::metrics::{MetricsLayer, MetricsService};
 use services::Api;
 use std::sync::Arc;
 use swoop_proto::v1 as pb;
 use tonic::service::Routes;
 
-/// Largest gRPC message either way: a whole exported library travels in one.
-pub const MAX_MESSAGE_BYTES: usize = 256 * 1024 * 1024;
+/// Every service behind the guard (keys, per-method message limits,
+/// shedding, timeouts) and the metrics layer, ready to serve connections.
+pub async fn service(app: Arc<App>) -> anyhow::Result<MetricsService<guard::Guard<Routes>>> {
+    let routes = routes(Arc::clone(&app)).await?;
+    let guarded = tower::ServiceBuilder::new()
+        .layer(metrics_layer(&app))
+        .layer(guard::GuardLayer { app })
+        .service(routes.prepare());
+    Ok(guarded)
+}
 
-/// The routes of every service, ready for `Server::builder().add_routes`.
-pub async fn routes(app: Arc<App>) -> anyhow::Result<Routes> {
+/// The routes of every service.
+async fn routes(app: Arc<App>) -> anyhow::Result<Routes> {
+    let body = app.limits.body.clone();
     let api = Api { app };
     let (health_reporter, health) = tonic_health::server::health_reporter();
     health_reporter
@@ -37,12 +47,20 @@ pub async fn routes(app: Arc<App>) -> anyhow::Result<Routes> {
     let mut routes = Routes::builder();
     routes
         .add_service(
+            // The service-wide bound is its largest method's (ImportLibrary;
+            // an export answers as large); the guard holds each method to its own.
             pb::library_service_server::LibraryServiceServer::new(api.clone())
-                .max_decoding_message_size(MAX_MESSAGE_BYTES)
-                .max_encoding_message_size(MAX_MESSAGE_BYTES),
+                .max_decoding_message_size(body.import_bytes)
+                .max_encoding_message_size(body.import_bytes),
         )
-        .add_service(pb::planner_service_server::PlannerServiceServer::new(api.clone()))
-        .add_service(pb::training_service_server::TrainingServiceServer::new(api))
+        .add_service(
+            pb::planner_service_server::PlannerServiceServer::new(api.clone())
+                .max_decoding_message_size(body.plan_bytes)
+                .max_encoding_message_size(body.import_bytes),
+        )
+        .add_service(
+            pb::training_service_server::TrainingServiceServer::new(api).max_decoding_message_size(body.small_bytes),
+        )
         .add_service(health)
         .add_service(reflection);
     Ok(routes.routes())

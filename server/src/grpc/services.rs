@@ -39,7 +39,7 @@ impl pb::library_service_server::LibraryService for Api {
             states: r.states.iter().map(state_in).collect(),
             closure: r.closure.as_ref().map(closure_in),
         };
-        let answers = self.app.batch_lookup(&input).map_err(status)?;
+        let answers = self.app.batch_lookup(&input).await.map_err(status)?;
         Ok(Response::new(pb::BatchLookupResponse {
             results: answers.iter().map(lookup_out).collect(),
         }))

@@ -37,6 +37,40 @@ pub struct Metrics {
     requests: Mutex<HashMap<String, HashMap<String, RouteStats>>>,
     lookups_confident: AtomicU64,
     lookups_not_confident: AtomicU64,
+    /// (transport, reason) -> requests refused before a handler saw them.
+    denied: Mutex<BTreeMap<(String, &'static str), u64>>,
+}
+
+/// Why a request or connection was refused before reaching a handler.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeniedReason {
+    Unauthenticated,
+    Forbidden,
+    Overloaded,
+    TooLarge,
+    UnsupportedMediaType,
+    QueueFull,
+    WatchStreamsFull,
+    ConnectionCap,
+    Timeout,
+    Conflict,
+}
+
+impl DeniedReason {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DeniedReason::Unauthenticated => "unauthenticated",
+            DeniedReason::Forbidden => "forbidden",
+            DeniedReason::Overloaded => "overloaded",
+            DeniedReason::TooLarge => "too_large",
+            DeniedReason::UnsupportedMediaType => "unsupported_media_type",
+            DeniedReason::QueueFull => "queue_full",
+            DeniedReason::WatchStreamsFull => "watch_streams_full",
+            DeniedReason::ConnectionCap => "connection_cap",
+            DeniedReason::Timeout => "timeout",
+            DeniedReason::Conflict => "conflict",
+        }
+    }
 }
 
 #[derive(Clone, Debug, Default)]
@@ -79,6 +113,12 @@ impl Metrics {
         // Relaxed: independent monotonic counters, read only for display.
         self.lookups_confident.fetch_add(confident, Ordering::Relaxed);
         self.lookups_not_confident.fetch_add(not_confident, Ordering::Relaxed);
+    }
+
+    /// A request or connection refused before a handler saw it.
+    pub fn observe_denied(&self, transport: &str, reason: DeniedReason) {
+        let mut denied = self.denied.lock().unwrap_or_else(PoisonError::into_inner);
+        *denied.entry((transport.to_string(), reason.as_str())).or_insert(0) += 1;
     }
 
     /// Prometheus text exposition format 0.0.4 of everything, plus `gauges`.
@@ -137,6 +177,22 @@ impl Metrics {
             &[("result", "not_confident")],
             not_confident,
         );
+
+        header(
+            &mut out,
+            "swoop_requests_denied_total",
+            "counter",
+            "Requests and connections refused before a handler saw them, by transport and reason.",
+        );
+        let denied = self.denied.lock().unwrap_or_else(PoisonError::into_inner).clone();
+        for ((transport, reason), n) in &denied {
+            sample(
+                &mut out,
+                "swoop_requests_denied_total",
+                &[("transport", transport.as_str()), ("reason", reason)],
+                *n,
+            );
+        }
 
         let plain_gauges = [
             (

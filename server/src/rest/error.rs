@@ -1,11 +1,15 @@
-//! AppError → HTTP, in one place: 400 / 404 / 503 / 500 with
+//! AppError → HTTP, in one place: 400 / 401 / 403 / 404 / 409 / 413 / 415 /
+//! 429 / 503 / 500 with
 //! `{"error": {"code", "message", "field"?}}`.
 
 use crate::app::AppError;
-use axum::http::StatusCode;
+use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde_json::json;
+
+/// Seconds a shed or refused client should wait before retrying.
+pub const RETRY_AFTER_S: &str = "1";
 
 pub struct ApiError(pub AppError);
 
@@ -21,14 +25,36 @@ impl IntoResponse for ApiError {
         let status = match &e {
             AppError::InvalidArgument { .. } => StatusCode::BAD_REQUEST,
             AppError::NotFound { .. } => StatusCode::NOT_FOUND,
-            AppError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            AppError::Unavailable(_) | AppError::Overloaded(_) | AppError::Timeout(_) => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
+            AppError::Unauthenticated(_) => StatusCode::UNAUTHORIZED,
+            AppError::PermissionDenied(_) => StatusCode::FORBIDDEN,
+            AppError::TooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            AppError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            AppError::Conflict(_) => StatusCode::CONFLICT,
+            AppError::Exhausted(_) => StatusCode::TOO_MANY_REQUESTS,
             AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         };
+        // Shed or full: say when to come back. Unauthenticated: say how.
+        let retry_after = matches!(e, AppError::Overloaded(_) | AppError::Exhausted(_));
+        let challenge = matches!(e, AppError::Unauthenticated(_));
         let mut body = json!({ "code": e.code(), "message": e.to_string() });
         if let Some(field) = e.field() {
             body["field"] = json!(field);
         }
-        (status, Json(json!({ "error": body }))).into_response()
+        let mut response = (status, Json(json!({ "error": body }))).into_response();
+        if retry_after {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from_static(RETRY_AFTER_S));
+        }
+        if challenge {
+            response
+                .headers_mut()
+                .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        }
+        response
     }
 }
 

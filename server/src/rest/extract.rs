@@ -14,9 +14,17 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
-        let bytes = axum::body::Bytes::from_request(req, state)
-            .await
-            .map_err(|e| AppError::invalid("body", format!("cannot read the request body: {e}")))?;
+        let bytes = axum::body::Bytes::from_request(req, state).await.map_err(|e| {
+            if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+                // The guard's limit, hit by a body without `Content-Length`.
+                AppError::TooLarge {
+                    field: "body".into(),
+                    message: "the body is over this route's limit".into(),
+                }
+            } else {
+                AppError::invalid("body", format!("cannot read the request body: {e}"))
+            }
+        })?;
         let text = if bytes.is_empty() { &b"{}"[..] } else { &bytes[..] };
         let de = &mut serde_json::Deserializer::from_slice(text);
         serde_path_to_error::deserialize(de).map(Body).map_err(|e| {

@@ -33,7 +33,7 @@ pub async fn lookup(State(app): AppState, Body(input): Body<LookupInput>) -> Api
 }
 
 pub async fn batch_lookup(State(app): AppState, Body(input): Body<BatchLookupInput>) -> ApiResult<Json<Value>> {
-    let results = app.batch_lookup(&input)?;
+    let results = app.batch_lookup(&input).await?;
     Ok(Json(json!({ "results": results })))
 }
 

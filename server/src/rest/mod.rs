@@ -2,6 +2,7 @@
 
 mod error;
 mod extract;
+mod guard;
 mod handlers;
 pub mod openapi;
 
@@ -10,13 +11,11 @@ pub use error::ApiError;
 use crate::app::App;
 use crate::metrics::MetricsLayer;
 use axum::extract::DefaultBodyLimit;
+use axum::http::{header, HeaderName, HeaderValue, Method};
 use axum::routing::{get, post};
 use axum::Router;
 use handlers as h;
 use std::sync::Arc;
-
-/// Largest request body (an imported library file).
-pub const MAX_BODY_BYTES: usize = 256 * 1024 * 1024;
 
 /// Every route, as (method, path template), for the OpenAPI check.
 pub const ROUTES: &[(&str, &str)] = &[
@@ -42,9 +41,11 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("get", "/metrics"),
 ];
 
-pub fn router(app: Arc<App>) -> Router {
+/// The REST router. `cors_origins`: origins allowed to call from a browser
+/// (none: no CORS headers at all, so browsers keep other sites out).
+pub fn router(app: Arc<App>, cors_origins: &[HeaderValue]) -> Router {
     let metrics = MetricsLayer::http(Arc::clone(&app.metrics));
-    Router::new()
+    let router = Router::new()
         .route("/v1/lookup", post(h::lookup))
         .route("/v1/lookup/batch", post(h::batch_lookup))
         .route("/v1/stats", get(h::stats))
@@ -63,9 +64,28 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/healthz", get(h::healthz))
         .route("/readyz", get(h::readyz))
         .route("/metrics", get(h::metrics))
+        // Keys, content type, body limits, shedding and timeouts: per route.
+        .route_layer(axum::middleware::from_fn_with_state(Arc::clone(&app), guard::guard))
         .fallback(h::not_found)
         .method_not_allowed_fallback(h::method_not_allowed)
-        .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        // The guard limits each route's body; this default would cap all at 2 MB.
+        .layer(DefaultBodyLimit::disable());
+    let router = if cors_origins.is_empty() {
+        router
+    } else {
+        router.layer(
+            tower_http::cors::CorsLayer::new()
+                .allow_origin(cors_origins.to_vec())
+                .allow_methods([Method::GET, Method::POST, Method::DELETE])
+                .allow_headers([
+                    header::AUTHORIZATION,
+                    header::CONTENT_TYPE,
+                    HeaderName::from_static("x-api-key"),
+                ])
+                .max_age(std::time::Duration::from_secs(600)),
+        )
+    };
+    router
         // One span per request (method, path, status, latency at DEBUG:
         // `SWOOP_LOG=tower_http=debug` shows them).
         .layer(tower_http::trace::TraceLayer::new_for_http())

@@ -86,6 +86,22 @@ impl Store {
         Ok(out)
     }
 
+    /// Ids of the jobs running now, oldest first.
+    pub async fn running_job_ids(&self) -> StoreResult<Vec<i64>> {
+        let rows = sqlx::query("SELECT id FROM jobs WHERE state = 'running' ORDER BY id")
+            .fetch_all(&self.read)
+            .await?;
+        rows.iter().map(|r| Ok(r.try_get::<i64, _>("id")?)).collect()
+    }
+
+    /// How many jobs wait in the queue.
+    pub async fn queued_job_count(&self) -> StoreResult<u64> {
+        let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE state = 'queued'")
+            .fetch_one(&self.read)
+            .await?;
+        Ok(n as u64)
+    }
+
     /// Take the oldest claimable job for `owner` for `lease_ms`.
     pub async fn claim_job(&self, owner: &str, lease_ms: i64) -> StoreResult<Option<ClaimedJob>> {
         let now = now_ms();

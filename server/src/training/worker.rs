@@ -9,10 +9,22 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use swoop_core::dynamics::Quadrotor;
-use swoop_core::learning::{learn_maneuver, maneuver_seed, pass_seed};
+use swoop_core::learning::{learn_maneuver_until, maneuver_seed, pass_seed};
 use swoop_core::library::Library;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
+
+/// How often a worker looks for a cancel while a maneuver learns.
+const STOP_POLL: Duration = Duration::from_millis(250);
+
+/// Sets its flag when dropped, however the job's run ends.
+struct SetOnDrop(Arc<AtomicBool>);
+
+impl Drop for SetOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct WorkerConfig {
@@ -200,7 +212,12 @@ impl Worker {
             let todo: Vec<usize> = (0..items.len())
                 .filter(|i| !done.contains(&(offset + *i as u32)))
                 .collect();
-            let mut running: VecDeque<(u32, JoinHandle<swoop_core::learning::LearnedManeuver>)> = VecDeque::new();
+            let mut running: VecDeque<(u32, JoinHandle<Option<swoop_core::learning::LearnedManeuver>>)> =
+                VecDeque::new();
+            // Set when the job stops: maneuvers still learning give up at
+            // their next episode instead of running to the end for nothing.
+            let abandon = Arc::new(AtomicBool::new(false));
+            let _abandon_on_exit = SetOnDrop(Arc::clone(&abandon));
             let mut next = 0;
             loop {
                 while running.len() < self.threads_per_job && next < todo.len() {
@@ -209,18 +226,30 @@ impl Worker {
                     let (label, maneuver) = &items[i];
                     let (q, m, l, c) = (Arc::clone(&quad), maneuver.clone(), label.clone(), Arc::clone(&config));
                     let seed = maneuver_seed(run_seed, i);
-                    let handle = tokio::task::spawn_blocking(move || learn_maneuver(&q, &m, &l, &c, seed));
+                    let stop = Arc::clone(&abandon);
+                    let handle = tokio::task::spawn_blocking(move || learn_maneuver_until(&q, &m, &l, &c, seed, &stop));
                     running.push_back((offset + i as u32, handle));
                 }
                 let Some((item, handle)) = running.pop_front() else {
                     break;
                 };
-                // Maneuvers still learning when the job stops finish in the
-                // background and are dropped: nothing of them is written.
-                if let Some(stop) = self.interrupted(job.id, lost).await? {
-                    return Ok(stop);
-                }
-                let learned = handle.await.map_err(|e| format!("learning task failed: {e}"))?;
+                // While the maneuver learns, look for a cancel, a shutdown
+                // or a lost lease every `STOP_POLL`, so a canceled job stops
+                // within about that; what was still learning is dropped and
+                // nothing of it is written.
+                let mut handle = handle;
+                let learned = loop {
+                    if let Some(stop) = self.interrupted(job.id, lost).await? {
+                        return Ok(stop);
+                    }
+                    tokio::select! {
+                        done = &mut handle => break done.map_err(|e| format!("learning task failed: {e}"))?,
+                        _ = tokio::time::sleep(STOP_POLL) => {}
+                    }
+                };
+                let Some(learned) = learned else {
+                    return Err("learning stopped without a cancel or a shutdown".into());
+                };
                 let _writes = self.app.library_writes.lock().await;
                 match store
                     .commit_job_item(job.id, &self.owner, item, &learned)

@@ -1,0 +1,342 @@
+//! Limits and shedding against the real binary: bodies refused before they
+//! are read, the connection cap with idle eviction, a burst shed at once, the
+//! job queue and watch-stream caps, a cancel that takes effect, and a replace
+//! refused while a job runs. Counts by status; no timing assertions beyond
+//! generous bounds.
+
+use crate::support::*;
+use reqwest::Method;
+use std::time::{Duration, Instant};
+use swoop_proto::v1 as pb;
+use tokio::io::AsyncReadExt;
+use tonic::Code;
+
+#[tokio::test]
+async fn an_oversized_body_is_413_before_it_is_parsed() {
+    let dir = TestDir::new();
+    let mut server = Server::start(&dir).await;
+    let before = server.rss_kib();
+    let huge = format!(
+        r#"{{"state": {{"entry_speed_mps": 1, "shape_m": [{}]}}}}"#,
+        "[0,0,0],".repeat(1_000_000)
+    );
+    assert!(huge.len() > 8_000_000);
+    for _ in 0..4 {
+        let (status, _, text) = server
+            .send_as(
+                None,
+                Method::POST,
+                "/v1/lookup",
+                Some(("application/json", huge.clone())),
+            )
+            .await;
+        assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE, "{text}");
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["error"]["code"], "RESOURCE_EXHAUSTED");
+    }
+    // Without Content-Length (chunked): counted as it arrives.
+    let chunks: Vec<Result<Vec<u8>, std::io::Error>> = (0..100).map(|_| Ok(vec![b' '; 100_000])).collect();
+    let resp = server
+        .http()
+        .post(server.url("/v1/lookup"))
+        .header("content-type", "application/json")
+        .body(reqwest::Body::wrap_stream(futures::stream::iter(chunks)))
+        .send()
+        .await;
+    if let Ok(resp) = resp {
+        // The server may answer and close before the client has sent it all.
+        assert_eq!(resp.status(), StatusCode::PAYLOAD_TOO_LARGE);
+    }
+    let after = server.rss_kib();
+    assert!(
+        after < before + 64 * 1024,
+        "RSS grew from {before} to {after} KiB on refused bodies"
+    );
+    // gRPC: a lookup message far over the lookup's own limit.
+    let state = pb::ManeuverState {
+        entry_speed_mps: 1.0,
+        shape_m: vec![pb::Vec3::default(); 100_000],
+    };
+    let err = server
+        .library()
+        .lookup(pb::LookupRequest {
+            state: Some(state),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), Code::ResourceExhausted, "{err:?}");
+    assert!(err.message().contains("Lookup"), "{err:?}");
+    let (_, metrics) = server.get_text("/metrics").await;
+    assert!(metrics.contains(r#"reason="too_large""#), "{metrics}");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn idle_connections_cannot_lock_out_health_and_are_closed_when_idle() {
+    let nofile = raise_nofile();
+    assert!(
+        nofile > 2400,
+        "this test needs 2,400 descriptors, the limit is {nofile}"
+    );
+    let dir = TestDir::new();
+    let options = Options {
+        args: ["--max-connections", "200", "--idle-timeout-s", "3"]
+            .map(String::from)
+            .to_vec(),
+        ..Options::default()
+    };
+    let mut server = Server::start_with(&dir, options).await;
+    let mut idle = Vec::new();
+    for i in 0..1000 {
+        let addr = if i % 2 == 0 { server.http_addr } else { server.grpc_addr };
+        idle.push(tokio::net::TcpStream::connect(addr).await.expect("connect"));
+    }
+    let (status, body) = server.get_text("/healthz").await;
+    assert_eq!((status, body.as_str()), (StatusCode::OK, "ok\n"));
+    let health = server
+        .health()
+        .check(tonic_health::pb::HealthCheckRequest::default())
+        .await
+        .expect("gRPC health with 1,000 idle connections open");
+    assert_eq!(health.into_inner().status, 1);
+    // Every idle connection is closed by the server: evicted, or idle for
+    // longer than the timeout.
+    within(JOB_TIMEOUT, "the idle connections to be closed", async {
+        for mut s in idle {
+            let mut buf = [0u8; 64];
+            loop {
+                match s.read(&mut buf).await {
+                    Ok(0) | Err(_) => break,
+                    Ok(_) => {} // an HTTP/2 settings frame or a 408
+                }
+            }
+        }
+    })
+    .await;
+    let (status, _) = server.get_text("/healthz").await;
+    assert_eq!(status, StatusCode::OK);
+    let (_, metrics) = server.get_text("/metrics").await;
+    assert!(metrics.contains("swoop_requests_denied_total"), "{metrics}");
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_burst_far_above_capacity_is_shed_at_once_and_the_server_recovers() {
+    let dir = TestDir::new();
+    let options = Options {
+        args: ["--max-concurrent-requests", "2"].map(String::from).to_vec(),
+        ..Options::default()
+    };
+    let mut server = Server::start_with(&dir, options).await;
+    let plan = r#"{"course": "maze"}"#;
+    let mut calls = Vec::new();
+    for _ in 0..120 {
+        let client = server.http().clone();
+        let url = server.url("/v1/plans");
+        calls.push(tokio::spawn(async move {
+            let resp = client
+                .post(url)
+                .header("content-type", "application/json")
+                .body(plan)
+                .send()
+                .await
+                .expect("an answer");
+            let retry = resp.headers().get("retry-after").is_some();
+            (resp.status(), retry)
+        }));
+    }
+    let (mut ok, mut shed) = (0, 0);
+    for call in calls {
+        match call.await.unwrap() {
+            (StatusCode::OK, _) => ok += 1,
+            (StatusCode::SERVICE_UNAVAILABLE, true) => shed += 1,
+            other => panic!("unexpected answer {other:?}"),
+        }
+    }
+    assert!(ok >= 1 && shed >= 1, "ok {ok}, shed {shed}");
+    // gRPC sheds the same way.
+    let mut grpc = Vec::new();
+    for _ in 0..60 {
+        let mut planner = server.planner();
+        grpc.push(tokio::spawn(async move {
+            let req = pb::PlanRequest {
+                world: Some(pb::plan_request::World::Course("maze".into())),
+                ..Default::default()
+            };
+            planner.plan(req).await.map(|_| ()).map_err(|s| s.code())
+        }));
+    }
+    let (mut ok, mut shed) = (0, 0);
+    for call in grpc {
+        match call.await.unwrap() {
+            Ok(()) => ok += 1,
+            Err(Code::Unavailable) => shed += 1,
+            Err(other) => panic!("unexpected code {other:?}"),
+        }
+    }
+    assert!(ok >= 1 && shed >= 1, "gRPC ok {ok}, shed {shed}");
+    // Recovered: one request at a time is served.
+    let (status, v) = server
+        .post_json("/v1/plans", &serde_json::json!({"course": "maze"}))
+        .await;
+    assert_eq!(status, StatusCode::OK, "{v}");
+    let (_, metrics) = server.get_text("/metrics").await;
+    assert!(metrics.contains(r#"reason="overloaded""#), "{metrics}");
+    server.stop().await;
+}
+
+async fn job_state(server: &Server, id: i64) -> String {
+    server.get_ok(&format!("/v1/jobs/{id}")).await["state"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+#[tokio::test]
+async fn the_queue_and_the_watch_streams_are_capped() {
+    let dir = TestDir::new();
+    let options = Options {
+        args: ["--max-queued-jobs", "2", "--max-watch-streams", "2"]
+            .map(String::from)
+            .to_vec(),
+        ..Options::default()
+    };
+    let mut server = Server::start_with(&dir, options).await;
+    let spec = serde_json::json!({"spec": {"catalog": "standard", "iterations": 500}});
+    let mut accepted = Vec::new();
+    let mut refused = 0;
+    for _ in 0..6 {
+        let (status, v) = server.post_json("/v1/jobs", &spec).await;
+        match status {
+            StatusCode::OK => accepted.push(v["id"].as_i64().unwrap()),
+            StatusCode::TOO_MANY_REQUESTS => {
+                assert_eq!(v["error"]["code"], "RESOURCE_EXHAUSTED");
+                assert!(v["error"]["message"].as_str().unwrap().contains("queue is full"));
+                refused += 1;
+            }
+            other => panic!("submit: {other} {v}"),
+        }
+    }
+    // Two wait, at most one more is running.
+    assert!((2..=3).contains(&accepted.len()), "accepted {accepted:?}");
+    assert_eq!(refused, 6 - accepted.len());
+    let err = server
+        .training()
+        .submit_job(pb::SubmitJobRequest {
+            spec: Some(pb::JobSpec {
+                target: Some(pb::job_spec::Target::Catalog("standard".into())),
+                iterations: Some(500),
+                ..Default::default()
+            }),
+        })
+        .await;
+    if accepted.len() == 3 || err.is_err() {
+        assert_eq!(err.unwrap_err().code(), Code::ResourceExhausted);
+    }
+
+    // Watch streams: two open on the last (queued) job, the third refused.
+    let last = *accepted.last().unwrap();
+    let mut open = Vec::new();
+    for _ in 0..2 {
+        let resp = server
+            .http()
+            .get(server.url(&format!("/v1/jobs/{last}/events")))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(resp.status(), StatusCode::OK);
+        open.push(resp);
+    }
+    let (status, v) = server.get_json(&format!("/v1/jobs/{last}/events")).await;
+    assert_eq!(status, StatusCode::TOO_MANY_REQUESTS, "{v}");
+    let err = server
+        .training()
+        .watch_job(pb::WatchJobRequest { id: last })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), Code::ResourceExhausted);
+    drop(open);
+    // Closed streams give their places back.
+    within(JOB_TIMEOUT, "a watch place to free up", async {
+        loop {
+            if server
+                .training()
+                .watch_job(pb::WatchJobRequest { id: last })
+                .await
+                .is_ok()
+            {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    })
+    .await;
+    for id in accepted {
+        server.delete_json(&format!("/v1/jobs/{id}")).await;
+    }
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_canceled_running_job_stops_promptly_and_a_replace_waits_for_it() {
+    let dir = TestDir::new();
+    let mut server = Server::start(&dir).await;
+    let job = server
+        .post_ok(
+            "/v1/jobs",
+            &serde_json::json!({"spec": {"catalog": "standard", "iterations": 2000}}),
+        )
+        .await;
+    let id = job["id"].as_i64().unwrap();
+    within(JOB_TIMEOUT, "the job to run", async {
+        while job_state(&server, id).await != "running" {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    // A replace now would leave the job's next result in the new library.
+    let library = r#"{"format": "swoop-library", "version": 1, "maneuvers": []}"#;
+    let (status, _, text) = server
+        .send_as(
+            None,
+            Method::POST,
+            "/v1/library/import?replace=true",
+            Some(("application/json", library.into())),
+        )
+        .await;
+    assert_eq!(status, StatusCode::CONFLICT, "{text}");
+    assert!(
+        text.contains("FAILED_PRECONDITION") && text.contains(&format!("jobs {id}")),
+        "{text}"
+    );
+    let err = server
+        .library()
+        .import_library(pb::ImportLibraryRequest {
+            library_json: library.into(),
+            replace: true,
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), Code::FailedPrecondition);
+
+    let asked = Instant::now();
+    server.delete_json(&format!("/v1/jobs/{id}")).await;
+    within(Duration::from_secs(20), "the canceled job to stop", async {
+        while job_state(&server, id).await != "canceled" {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    eprintln!("cancel took effect after {:?}", asked.elapsed());
+    let (status, _, text) = server
+        .send_as(
+            None,
+            Method::POST,
+            "/v1/library/import?replace=true",
+            Some(("application/json", library.into())),
+        )
+        .await;
+    assert_eq!(status, StatusCode::OK, "{text}");
+    server.stop().await;
+}
