@@ -1,6 +1,7 @@
 //! The application's errors. Each transport maps them once: REST to a status
 //! and `{"error": {"code", "message", "field"}}`, gRPC to a `Status`.
 
+use crate::metrics::DeniedReason;
 use crate::store::StoreError;
 
 #[derive(Debug, thiserror::Error)]
@@ -70,6 +71,20 @@ impl AppError {
             AppError::Timeout(_) => "DEADLINE_EXCEEDED",
             AppError::Internal(_) => "INTERNAL",
         }
+    }
+
+    /// The refusal reason counted in `swoop_requests_denied_total`, for
+    /// the errors that refuse a request before or instead of its work.
+    pub fn denied_reason(&self) -> Option<DeniedReason> {
+        Some(match self {
+            AppError::Unauthenticated(_) => DeniedReason::Unauthenticated,
+            AppError::PermissionDenied(_) => DeniedReason::Forbidden,
+            AppError::Overloaded(_) => DeniedReason::Overloaded,
+            AppError::TooLarge { .. } => DeniedReason::TooLarge,
+            AppError::UnsupportedMediaType(_) => DeniedReason::UnsupportedMediaType,
+            AppError::Timeout(_) => DeniedReason::Timeout,
+            _ => return None,
+        })
     }
 
     pub fn field(&self) -> Option<&str> {

@@ -56,6 +56,11 @@ pub struct App {
 /// The granularity of `App::plan_voxels`.
 pub const PLAN_VOXELS_PER_PERMIT: u64 = 10_000;
 
+/// The size of `App::plan_voxels` in permits; a plan asks for at most this.
+pub fn plan_budget_permits(limits: &Limits) -> u32 {
+    (limits.max_plan_voxels_in_flight / PLAN_VOXELS_PER_PERMIT).clamp(1, u32::MAX as u64 >> 4) as u32
+}
+
 impl App {
     /// Build the service over an opened store: load the index from it.
     pub async fn new(store: Store, metrics: Arc<Metrics>, authority: Authority, limits: Limits) -> AppResult<Arc<App>> {
@@ -76,15 +81,24 @@ impl App {
             cpu_slots: Arc::new(Semaphore::new(
                 std::thread::available_parallelism().map_or(2, |n| n.get()),
             )),
-            plan_voxels: Arc::new(Semaphore::new(
-                (limits.max_plan_voxels_in_flight / PLAN_VOXELS_PER_PERMIT).clamp(1, u32::MAX as u64 >> 4) as usize,
-            )),
+            plan_voxels: Arc::new(Semaphore::new(plan_budget_permits(&limits) as usize)),
             limits: Arc::new(limits),
         }))
     }
 
     pub fn begin_shutdown(&self) {
         let _ = self.shutting_down.send(true);
+    }
+
+    /// A place among the requests being handled, or `Overloaded` at once:
+    /// shedding instead of queueing keeps the admitted requests' latency bounded.
+    pub fn admit(&self) -> AppResult<tokio::sync::OwnedSemaphorePermit> {
+        Arc::clone(&self.admission).try_acquire_owned().map_err(|_| {
+            AppError::Overloaded(format!(
+                "the server is at its limit of {} requests in flight; retry shortly",
+                self.limits.max_concurrent_requests
+            ))
+        })
     }
 
     /// Run CPU work of a request on the blocking pool, one task per core at

@@ -5,7 +5,6 @@
 use super::input::{self, finite, vec3, ClosureInput, PlanInput, WorldInput};
 use super::library::LookupAnswer;
 use super::{App, AppError, AppResult, PLAN_VOXELS_PER_PERMIT};
-use crate::limits::Limits;
 use serde::Serialize;
 use std::sync::Arc;
 use swoop_core::course::{Course, CourseError, Gate, BUILTIN};
@@ -47,11 +46,6 @@ pub struct PlanAnswer {
     pub waypoints_m: Vec<[f64; 3]>,
     pub samples: Vec<TrajectoryPoint>,
     pub turns: Vec<PlannedTurnAnswer>,
-}
-
-/// The voxel budget in permits, as `App::new` sized it.
-fn budget_size(limits: &Limits) -> u32 {
-    (limits.max_plan_voxels_in_flight / PLAN_VOXELS_PER_PERMIT).clamp(1, u32::MAX as u64 >> 4) as u32
 }
 
 fn arr(v: &Vector3<f64>) -> [f64; 3] {
@@ -189,7 +183,7 @@ impl App {
             .div_ceil(PLAN_VOXELS_PER_PERMIT)
             .clamp(1, u32::MAX as u64) as u32;
         let budget = Arc::clone(&self.plan_voxels);
-        let permits = permits.min(budget_size(&self.limits));
+        let permits = permits.min(super::plan_budget_permits(&self.limits));
         let _share = budget
             .acquire_many_owned(permits)
             .await

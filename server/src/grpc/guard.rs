@@ -45,14 +45,7 @@ pub struct Guard<S> {
 }
 
 fn refuse(app: &App, e: AppError) -> Response<Body> {
-    let reason = match &e {
-        AppError::Unauthenticated(_) => Some(DeniedReason::Unauthenticated),
-        AppError::PermissionDenied(_) => Some(DeniedReason::Forbidden),
-        AppError::Overloaded(_) => Some(DeniedReason::Overloaded),
-        AppError::Timeout(_) => Some(DeniedReason::Timeout),
-        _ => None,
-    };
-    if let Some(reason) = reason {
+    if let Some(reason) = e.denied_reason() {
         app.metrics.observe_denied("grpc", reason);
     }
     status(e).into_http()
@@ -101,15 +94,9 @@ where
             };
             let _permit = match access {
                 Access::Open | Access::Metrics => None,
-                Access::Needs(_) => match Arc::clone(&app.admission).try_acquire_owned() {
+                Access::Needs(_) => match app.admit() {
                     Ok(p) => Some(p),
-                    Err(_) => {
-                        let e = AppError::Overloaded(format!(
-                            "the server is at its limit of {} requests in flight; retry shortly",
-                            app.limits.max_concurrent_requests
-                        ));
-                        return Ok(refuse(&app, e));
-                    }
+                    Err(e) => return Ok(refuse(&app, e)),
                 },
             };
             if grpc_mutates(&path) {

@@ -8,7 +8,6 @@ use super::error::ApiError;
 use crate::app::{App, AppError};
 use crate::auth::policy::{rest_access, rest_mutates};
 use crate::auth::{Access, Transport};
-use crate::metrics::DeniedReason;
 use axum::extract::{MatchedPath, Request, State};
 use axum::http::{header, Method};
 use axum::middleware::Next;
@@ -45,17 +44,9 @@ pub async fn guard(State(app): State<Arc<App>>, matched: MatchedPath, req: Reque
     // a live server even when it is busy.
     let _permit = match access {
         Access::Open | Access::Metrics => None,
-        Access::Needs(_) => match Arc::clone(&app.admission).try_acquire_owned() {
+        Access::Needs(_) => match app.admit() {
             Ok(p) => Some(p),
-            Err(_) => {
-                return deny(
-                    &app,
-                    AppError::Overloaded(format!(
-                        "the server is at its limit of {} requests in flight; retry shortly",
-                        app.limits.max_concurrent_requests
-                    )),
-                )
-            }
+            Err(e) => return deny(&app, e),
         },
     };
     if rest_mutates(&method, &route) {
@@ -74,25 +65,13 @@ pub async fn guard(State(app): State<Arc<App>>, matched: MatchedPath, req: Reque
 
 /// The refusal as our JSON error, counted by reason.
 fn deny(app: &App, e: AppError) -> Response {
-    if let Some(reason) = reason_of(&e) {
+    if let Some(reason) = e.denied_reason() {
         app.metrics.observe_denied("http", reason);
     }
     ApiError(e).into_response()
 }
 
-pub(super) fn reason_of(e: &AppError) -> Option<DeniedReason> {
-    Some(match e {
-        AppError::Unauthenticated(_) => DeniedReason::Unauthenticated,
-        AppError::PermissionDenied(_) => DeniedReason::Forbidden,
-        AppError::Overloaded(_) => DeniedReason::Overloaded,
-        AppError::TooLarge { .. } => DeniedReason::TooLarge,
-        AppError::UnsupportedMediaType(_) => DeniedReason::UnsupportedMediaType,
-        AppError::Timeout(_) => DeniedReason::Timeout,
-        _ => return None,
-    })
-}
-
-pub(super) fn too_large(limit: usize, length: Option<u64>) -> AppError {
+fn too_large(limit: usize, length: Option<u64>) -> AppError {
     let got = length.map_or(String::new(), |n| format!(", got {n}"));
     AppError::TooLarge {
         field: "body".into(),
