@@ -266,6 +266,24 @@ mod tests {
     }
 
     #[test]
+    fn denials_are_counted_by_transport_and_reason() {
+        let m = Metrics::new();
+        m.observe_denied("http", DeniedReason::Unauthenticated);
+        m.observe_denied("http", DeniedReason::Unauthenticated);
+        m.observe_denied("grpc", DeniedReason::Overloaded);
+        let text = m.render(&Gauges::default());
+        assert!(
+            text.contains("swoop_requests_denied_total{transport=\"http\",reason=\"unauthenticated\"} 2"),
+            "{text}"
+        );
+        assert!(
+            text.contains("swoop_requests_denied_total{transport=\"grpc\",reason=\"overloaded\"} 1"),
+            "{text}"
+        );
+        parse(&text).unwrap();
+    }
+
+    #[test]
     fn empty_metrics_render_every_family() {
         let text = Metrics::new().render(&Gauges::default());
         let families = parse(&text).unwrap();
@@ -276,6 +294,7 @@ mod tests {
                 ("swoop_requests_total", "counter"),
                 ("swoop_request_duration_seconds", "histogram"),
                 ("swoop_lookups_total", "counter"),
+                ("swoop_requests_denied_total", "counter"),
                 ("swoop_library_maneuvers", "gauge"),
                 ("swoop_library_primitives", "gauge"),
                 ("swoop_index_maneuvers", "gauge"),
