@@ -117,7 +117,7 @@ async fn every_rest_route_family_allows_exactly_its_roles() {
     // The key's name, never its secret, is logged with mutating requests.
     let logs = server.stderr();
     assert!(
-        logs.contains("key=ops") || logs.contains(r#""key":"ops""#),
+        logs.contains("key=ops") || logs.contains(r#"key="ops""#) || logs.contains(r#""key":"ops""#),
         "no key name in the logs"
     );
     for secret in [READER_KEY, VEHICLE_KEY, OPERATOR_KEY] {

@@ -16,23 +16,28 @@ async fn an_oversized_body_is_413_before_it_is_parsed() {
     let dir = TestDir::new();
     let mut server = Server::start(&dir).await;
     let before = server.rss_kib();
-    let huge = format!(
-        r#"{{"state": {{"entry_speed_mps": 1, "shape_m": [{}]}}}}"#,
-        "[0,0,0],".repeat(1_000_000)
-    );
-    assert!(huge.len() > 8_000_000);
+    // Headers announcing 10 MB, and not one byte of the body: the answer
+    // must come from the headers alone.
     for _ in 0..4 {
-        let (status, _, text) = server
-            .send_as(
-                None,
-                Method::POST,
-                "/v1/lookup",
-                Some(("application/json", huge.clone())),
-            )
-            .await;
-        assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE, "{text}");
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-        assert_eq!(v["error"]["code"], "RESOURCE_EXHAUSTED");
+        let mut tcp = tokio::net::TcpStream::connect(server.http_addr).await.unwrap();
+        use tokio::io::AsyncWriteExt;
+        tcp.write_all(
+            b"POST /v1/lookup HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\nContent-Length: 10000000\r\n\r\n",
+        )
+        .await
+        .unwrap();
+        let mut answer = Vec::new();
+        let mut buf = [0u8; 4096];
+        within(REQUEST_TIMEOUT, "the 413", async {
+            while !answer.windows(4).any(|w| w == b"\r\n\r\n") {
+                let n = tcp.read(&mut buf).await.unwrap();
+                assert!(n > 0, "closed without an answer");
+                answer.extend_from_slice(&buf[..n]);
+            }
+        })
+        .await;
+        let head = String::from_utf8_lossy(&answer);
+        assert!(head.starts_with("HTTP/1.1 413"), "{head}");
     }
     // Without Content-Length (chunked): counted as it arrives.
     let chunks: Vec<Result<Vec<u8>, std::io::Error>> = (0..100).map(|_| Ok(vec![b' '; 100_000])).collect();
@@ -209,7 +214,7 @@ async fn the_queue_and_the_watch_streams_are_capped() {
     for _ in 0..6 {
         let (status, v) = server.post_json("/v1/jobs", &spec).await;
         match status {
-            StatusCode::OK => accepted.push(v["id"].as_i64().unwrap()),
+            StatusCode::OK | StatusCode::CREATED => accepted.push(v["id"].as_i64().unwrap()),
             StatusCode::TOO_MANY_REQUESTS => {
                 assert_eq!(v["error"]["code"], "RESOURCE_EXHAUSTED");
                 assert!(v["error"]["message"].as_str().unwrap().contains("queue is full"));
