@@ -226,33 +226,23 @@ fn grpc_status_name(headers: &HeaderMap) -> &'static str {
 
 #[cfg(test)]
 mod tests {
-    use super::super::exposition_check::parse;
+    use super::super::check::parse;
     use super::*;
     use std::convert::Infallible;
 
     /// `swoop_requests_total` of one series, 0 if absent, read back through
     /// the exposition parser.
     fn requests(m: &Metrics, transport: &str, route: &str, status: &str) -> f64 {
-        let families = parse(&m.render(&Default::default())).unwrap();
-        let family = families.iter().find(|f| f.name == "swoop_requests_total").unwrap();
-        let want = [("transport", transport), ("route", route), ("status", status)];
-        let hit = family
-            .samples
-            .iter()
-            .find(|s| want.iter().all(|(l, v)| s.label(l) == Some(v)));
-        hit.map_or(0.0, |s| s.value)
+        let labels = [("transport", transport), ("route", route), ("status", status)];
+        parse(&m.render(&Default::default()))
+            .unwrap()
+            .sum("swoop_requests_total", &labels)
     }
 
     fn total(m: &Metrics) -> f64 {
-        let families = parse(&m.render(&Default::default())).unwrap();
-        families
-            .iter()
-            .find(|f| f.name == "swoop_requests_total")
+        parse(&m.render(&Default::default()))
             .unwrap()
-            .samples
-            .iter()
-            .map(|s| s.value)
-            .sum()
+            .sum("swoop_requests_total", &[])
     }
 
     /// `ServiceExt::oneshot` without tower's `util` feature.
@@ -379,15 +369,11 @@ mod tests {
         });
         let mut svc = MetricsLayer::http(Arc::clone(&m)).layer(slow);
         send(&mut svc, req("/")).await.unwrap();
-        let families = parse(&m.render(&Default::default())).unwrap();
-        let hist = families
-            .iter()
-            .find(|f| f.name == "swoop_request_duration_seconds")
-            .unwrap();
-        let sum = hist.samples.iter().find(|s| s.name.ends_with("_sum")).unwrap().value;
+        let e = parse(&m.render(&Default::default())).unwrap();
+        let sum = e.sum("swoop_request_duration_seconds_sum", &[]);
         // Only lower bounds: a loaded machine may oversleep, never undersleep.
         assert!(sum >= 0.03, "{sum}");
-        let le = |b: &str| hist.samples.iter().find(|s| s.label("le") == Some(b)).unwrap().value;
+        let le = |b: &str| e.sum("swoop_request_duration_seconds_bucket", &[("le", b)]);
         assert_eq!((le("0.025"), le("+Inf")), (0.0, 1.0), "30 ms is above the 0.025 bucket");
     }
 

@@ -1,48 +1,90 @@
-//! Prometheus metrics, written by hand: a request counter and latency
-//! histogram per transport and route (fed by [`MetricsLayer`]), lookup
-//! outcomes (fed by the application), and gauges the caller reads from the
-//! store at scrape time (passed to [`Metrics::render`]).
+//! Prometheus metrics on `prometheus-client`: request counts and latencies
+//! per transport and route (fed by [`MetricsLayer`]), lookup outcomes (fed by
+//! the application), denied requests (fed by the auth and limit middleware),
+//! and gauges the caller reads from the store at scrape time (passed to
+//! [`Metrics::render`]).
 //!
-//! Requests go through one `Mutex<HashMap>`: this is not the lookup hot path,
-//! and the critical section is a hash lookup and three additions (the bucket
-//! is found before locking). Lookup outcomes, counted per state of a batch,
-//! are plain atomics.
+//! Counters and histograms live in one [`Registry`] owned by [`Metrics`]; the
+//! gauges are put in a registry of their own at each scrape, so a scrape is
+//! read-only and two concurrent scrapes cannot mix their values.
 
-mod histogram;
 mod layer;
-mod render;
 
 #[cfg(test)]
-mod exposition_check;
+mod check;
 
-use std::collections::{BTreeMap, HashMap};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, PoisonError};
+use prometheus_client::encoding::prometheus_text;
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::Histogram;
+use prometheus_client::registry::Registry;
+use std::sync::atomic::AtomicU64;
 
-pub use histogram::BUCKETS;
 pub use layer::{MetricsLayer, MetricsService, ResponseFuture};
 
-use histogram::Histogram;
-use render::{bound_label, header, sample};
+/// `Content-Type` of [`Metrics::render`]'s output (Prometheus text 0.0.4),
+/// for the `/metrics` handler.
+pub const CONTENT_TYPE: &str = prometheus_text::CONTENT_TYPE;
 
-/// `Content-Type` of [`Metrics::render`]'s output, for the `/metrics` handler.
-pub const CONTENT_TYPE: &str = "text/plain; version=0.0.4; charset=utf-8";
+/// Upper bounds (seconds) of `swoop_request_duration_seconds`, +Inf implied.
+/// From half a millisecond (a warm index lookup) to ten seconds (a large
+/// batch or a slow store), roughly 1-2.5-5 per decade.
+pub const BUCKETS: [f64; 14] = [
+    0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0,
+];
 
-/// All process-wide metrics. `Send + Sync`; share it as `Arc<Metrics>`.
-#[derive(Debug, Default)]
-pub struct Metrics {
-    /// transport -> route -> stats. Nested, keyed by owned strings, so that a
-    /// request finds its entry from `&str` and only a route's first request
-    /// allocates.
-    requests: Mutex<HashMap<String, HashMap<String, RouteStats>>>,
-    lookups_confident: AtomicU64,
-    lookups_not_confident: AtomicU64,
+/// Why a request was turned away before the application saw it: the
+/// `reason` label of `swoop_requests_denied_total`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DeniedReason {
+    Unauthenticated,
+    Forbidden,
+    Overloaded,
+    TooLarge,
+    UnsupportedMediaType,
+    QueueFull,
+    WatchStreamsFull,
+    ConnectionCap,
+    Timeout,
+    Conflict,
 }
 
-#[derive(Clone, Debug, Default)]
-struct RouteStats {
-    duration: Histogram,
-    by_status: HashMap<String, u64>,
+impl DeniedReason {
+    /// The label value, snake_case.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DeniedReason::Unauthenticated => "unauthenticated",
+            DeniedReason::Forbidden => "forbidden",
+            DeniedReason::Overloaded => "overloaded",
+            DeniedReason::TooLarge => "too_large",
+            DeniedReason::UnsupportedMediaType => "unsupported_media_type",
+            DeniedReason::QueueFull => "queue_full",
+            DeniedReason::WatchStreamsFull => "watch_streams_full",
+            DeniedReason::ConnectionCap => "connection_cap",
+            DeniedReason::Timeout => "timeout",
+            DeniedReason::Conflict => "conflict",
+        }
+    }
+}
+
+/// A label set: `(name, value)` pairs in exposition order.
+type Labels<const N: usize> = [(&'static str, String); N];
+
+/// A gauge of a count; a count never goes negative.
+type CountGauge = Gauge<u64, AtomicU64>;
+
+/// All process-wide metrics. `Send + Sync`; share it as `Arc<Metrics>`.
+#[derive(Debug)]
+pub struct Metrics {
+    registry: Registry,
+    requests: Family<Labels<3>, Counter>,
+    durations: Family<Labels<2>, Histogram>,
+    /// Handles onto the two `swoop_lookups_total` series, so counting a
+    /// lookup is one atomic add with no label look-up.
+    lookups_confident: Counter,
+    lookups_not_confident: Counter,
+    denied: Family<Labels<2>, Counter>,
 }
 
 /// Values known to the caller at scrape time (store and index sizes, jobs);
@@ -56,195 +98,181 @@ pub struct Gauges {
     pub index_maneuvers: u64,
 }
 
+impl Default for Metrics {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl Metrics {
     pub fn new() -> Self {
-        Self::default()
+        let mut registry = Registry::default();
+        let requests = Family::default();
+        registry.register(
+            "swoop_requests",
+            "Requests finished, by transport, route and status (HTTP status code or gRPC code name)",
+            requests.clone(),
+        );
+        let durations: Family<_, Histogram> = Family::new_with_constructor(|| Histogram::new(BUCKETS));
+        registry.register(
+            "swoop_request_duration_seconds",
+            "Time from receiving a request to its response headers, in seconds",
+            durations.clone(),
+        );
+        let lookups = Family::<Labels<1>, Counter>::default();
+        registry.register(
+            "swoop_lookups",
+            "States looked up, by whether the library answered with confidence",
+            lookups.clone(),
+        );
+        let denied = Family::default();
+        registry.register(
+            "swoop_requests_denied",
+            "Requests turned away before the application, by transport and reason",
+            denied.clone(),
+        );
+        Self {
+            registry,
+            requests,
+            durations,
+            // Created here so both series show, at 0, from the first scrape.
+            lookups_confident: lookups.get_or_create_owned(&[("result", "confident".into())]),
+            lookups_not_confident: lookups.get_or_create_owned(&[("result", "not_confident".into())]),
+            denied,
+        }
     }
 
     /// One finished request: transport "http" or "grpc"; route = axum's
     /// matched path template or the gRPC method path; status = HTTP status
     /// code as text or gRPC code name.
     pub fn observe_request(&self, transport: &str, route: &str, status: &str, seconds: f64) {
-        let slot = histogram::slot(seconds);
-        // A panic elsewhere while holding the lock leaves the counts
-        // consistent (each update is a few additions), so keep counting.
-        let mut requests = self.requests.lock().unwrap_or_else(PoisonError::into_inner);
-        let stats = entry(entry(&mut requests, transport), route);
-        stats.duration.record(slot);
-        *entry(&mut stats.by_status, status) += 1;
+        let (transport, route) = (("transport", transport.to_owned()), ("route", route.to_owned()));
+        let labels = [transport, route, ("status", status.to_owned())];
+        self.requests.get_or_create(&labels).inc();
+        let [transport, route, _] = labels;
+        // A negative or NaN duration cannot come from a clock; clamp it to 0
+        // rather than poison `_sum`.
+        self.durations
+            .get_or_create(&[transport, route])
+            .observe(seconds.max(0.0));
     }
 
     /// Lookups answered (each state of a batch counts), split by confident or not.
     pub fn observe_lookups(&self, confident: u64, not_confident: u64) {
-        // Relaxed: independent monotonic counters, read only for display.
-        self.lookups_confident.fetch_add(confident, Ordering::Relaxed);
-        self.lookups_not_confident.fetch_add(not_confident, Ordering::Relaxed);
+        self.lookups_confident.inc_by(confident);
+        self.lookups_not_confident.inc_by(not_confident);
+    }
+
+    /// One request refused by middleware (auth, limits) before any handler.
+    pub fn observe_denied(&self, transport: &str, reason: DeniedReason) {
+        let labels = [
+            ("transport", transport.to_owned()),
+            ("reason", reason.as_str().to_owned()),
+        ];
+        self.denied.get_or_create(&labels).inc();
     }
 
     /// Prometheus text exposition format 0.0.4 of everything, plus `gauges`.
-    /// Families in a fixed order, series sorted by their labels.
+    /// Families come in a fixed order; series within a family in no order.
     pub fn render(&self, gauges: &Gauges) -> String {
-        let routes = self.snapshot();
-        let mut out = String::with_capacity(1024 + routes.len() * 2048);
-
-        header(
-            &mut out,
-            "swoop_requests_total",
-            "counter",
-            "Requests finished, by transport, route and status (HTTP status code or gRPC code name).",
-        );
-        for (transport, route, stats) in &routes {
-            let mut statuses: Vec<_> = stats.by_status.iter().collect();
-            statuses.sort();
-            for (status, n) in statuses {
-                let labels = [("transport", transport.as_str()), ("route", route), ("status", status)];
-                sample(&mut out, "swoop_requests_total", &labels, *n);
-            }
+        let mut out = String::with_capacity(4096);
+        for registry in [&self.registry, &gauge_registry(gauges)] {
+            prometheus_text::encode(&mut out, registry).expect("writing to a String cannot fail");
         }
-
-        header(
-            &mut out,
-            "swoop_request_duration_seconds",
-            "histogram",
-            "Time from receiving a request to its response headers, in seconds.",
-        );
-        for (transport, route, stats) in &routes {
-            let h = &stats.duration;
-            for (le, n) in h.cumulative() {
-                let le = bound_label(le);
-                let labels = [("transport", transport.as_str()), ("route", route), ("le", &le)];
-                sample(&mut out, "swoop_request_duration_seconds_bucket", &labels, n);
-            }
-            let labels = [("transport", transport.as_str()), ("route", route), ("le", "+Inf")];
-            sample(&mut out, "swoop_request_duration_seconds_bucket", &labels, h.count());
-            let labels = &labels[..2];
-            sample(&mut out, "swoop_request_duration_seconds_sum", labels, h.sum());
-            sample(&mut out, "swoop_request_duration_seconds_count", labels, h.count());
-        }
-
-        header(
-            &mut out,
-            "swoop_lookups_total",
-            "counter",
-            "States looked up, by whether the library answered with confidence.",
-        );
-        let confident = self.lookups_confident.load(Ordering::Relaxed);
-        let not_confident = self.lookups_not_confident.load(Ordering::Relaxed);
-        sample(&mut out, "swoop_lookups_total", &[("result", "confident")], confident);
-        sample(
-            &mut out,
-            "swoop_lookups_total",
-            &[("result", "not_confident")],
-            not_confident,
-        );
-
-        let plain_gauges = [
-            (
-                "swoop_library_maneuvers",
-                "Maneuvers in the library store.",
-                gauges.maneuvers,
-            ),
-            (
-                "swoop_library_primitives",
-                "Motion primitives in the library store.",
-                gauges.primitives,
-            ),
-            (
-                "swoop_index_maneuvers",
-                "Maneuvers loaded in the in-memory state index.",
-                gauges.index_maneuvers,
-            ),
-        ];
-        for (name, help, value) in plain_gauges {
-            header(&mut out, name, "gauge", help);
-            sample(&mut out, name, &[], value);
-        }
-
-        header(&mut out, "swoop_jobs", "gauge", "Training jobs, by state.");
-        let mut jobs: BTreeMap<&str, u64> = BTreeMap::new();
-        for (state, n) in &gauges.jobs_by_state {
-            *jobs.entry(state).or_default() += n;
-        }
-        for (state, n) in jobs {
-            sample(&mut out, "swoop_jobs", &[("state", state)], n);
-        }
-
         out
-    }
-
-    /// Copies the request stats out, sorted by (transport, route), so the
-    /// lock is not held while formatting.
-    fn snapshot(&self) -> Vec<(String, String, RouteStats)> {
-        let mut routes: Vec<_> = {
-            let requests = self.requests.lock().unwrap_or_else(PoisonError::into_inner);
-            requests
-                .iter()
-                .flat_map(|(t, by_route)| by_route.iter().map(|(r, s)| (t.clone(), r.clone(), s.clone())))
-                .collect()
-        };
-        routes.sort_by(|a, b| (&a.0, &a.1).cmp(&(&b.0, &b.1)));
-        routes
     }
 }
 
-/// `map[key]`, inserted as default on first use; looks up by `&str` so the
-/// common case (key present) does not allocate.
-fn entry<'m, V: Default>(map: &'m mut HashMap<String, V>, key: &str) -> &'m mut V {
-    if !map.contains_key(key) {
-        map.insert(key.to_owned(), V::default());
+/// The scrape-time gauges, in a registry of their own.
+fn gauge_registry(gauges: &Gauges) -> Registry {
+    let mut registry = Registry::default();
+    let plain = [
+        (
+            "swoop_library_maneuvers",
+            "Maneuvers in the library store",
+            gauges.maneuvers,
+        ),
+        (
+            "swoop_library_primitives",
+            "Motion primitives in the library store",
+            gauges.primitives,
+        ),
+        (
+            "swoop_index_maneuvers",
+            "Maneuvers loaded in the in-memory state index",
+            gauges.index_maneuvers,
+        ),
+    ];
+    for (name, help, value) in plain {
+        let gauge = CountGauge::default();
+        gauge.set(value);
+        registry.register(name, help, gauge);
     }
-    map.get_mut(key).expect("inserted above")
+    let jobs = Family::<Labels<1>, CountGauge>::default();
+    for (state, n) in &gauges.jobs_by_state {
+        jobs.get_or_create(&[("state", state.clone())]).inc_by(*n);
+    }
+    registry.register("swoop_jobs", "Training jobs, by state", jobs);
+    registry
 }
 
 #[cfg(test)]
 mod tests {
-    use super::exposition_check::{parse, Family};
+    use super::check::parse;
     use super::*;
     use std::sync::Arc;
 
-    fn family<'a>(families: &'a [Family], name: &str) -> &'a Family {
-        families
-            .iter()
-            .find(|f| f.name == name)
-            .unwrap_or_else(|| panic!("no family {name}"))
+    #[test]
+    fn families_come_in_a_fixed_order() {
+        // prometheus-client leaves a family out until it has a series.
+        let e = parse(&Metrics::new().render(&Gauges::default())).unwrap();
+        let names: Vec<&str> = e.families.iter().map(|(n, _)| n.as_str()).collect();
+        let gauges = [
+            "swoop_library_maneuvers",
+            "swoop_library_primitives",
+            "swoop_index_maneuvers",
+        ];
+        assert_eq!(names, [&["swoop_lookups_total"][..], &gauges].concat());
+        assert_eq!(e.count("swoop_lookups_total"), 2, "both results, even at 0");
+
+        let m = Metrics::new();
+        m.observe_denied("http", DeniedReason::TooLarge);
+        m.observe_request("http", "/", "200", 0.1);
+        let jobs = vec![("queued".into(), 0)];
+        let e = parse(&m.render(&Gauges {
+            jobs_by_state: jobs,
+            ..Gauges::default()
+        }))
+        .unwrap();
+        let kinds: Vec<(&str, &str)> = e.families.iter().map(|(n, k)| (n.as_str(), k.as_str())).collect();
+        let counters = [
+            ("swoop_requests_total", "counter"),
+            ("swoop_request_duration_seconds", "histogram"),
+            ("swoop_lookups_total", "counter"),
+            ("swoop_requests_denied_total", "counter"),
+        ];
+        let gauges: Vec<_> = gauges.iter().chain(&["swoop_jobs"]).map(|n| (*n, "gauge")).collect();
+        assert_eq!(kinds, [&counters[..], &gauges].concat());
+        assert_eq!(
+            e.sum("swoop_jobs", &[("state", "queued")]),
+            0.0,
+            "a state at 0 is shown"
+        );
     }
 
     #[test]
-    fn empty_metrics_render_every_family() {
-        let text = Metrics::new().render(&Gauges::default());
-        let families = parse(&text).unwrap();
-        let names: Vec<(&str, &str)> = families.iter().map(|f| (f.name.as_str(), f.kind.as_str())).collect();
-        assert_eq!(
-            names,
-            [
-                ("swoop_requests_total", "counter"),
-                ("swoop_request_duration_seconds", "histogram"),
-                ("swoop_lookups_total", "counter"),
-                ("swoop_library_maneuvers", "gauge"),
-                ("swoop_library_primitives", "gauge"),
-                ("swoop_index_maneuvers", "gauge"),
-                ("swoop_jobs", "gauge"),
-            ]
-        );
-        assert!(families.iter().all(|f| !f.help.is_empty()));
-        assert_eq!(
-            family(&families, "swoop_lookups_total").samples.len(),
-            2,
-            "both results, even at 0"
-        );
-    }
-
-    #[test]
-    fn render_is_valid_and_counts_add_up() {
+    fn counts_histograms_and_gauges_add_up() {
         let m = Metrics::new();
         let observations = [
             ("http", "/v1/maneuvers/{id}", "200", 0.0004),
             ("http", "/v1/maneuvers/{id}", "200", 0.003),
             ("http", "/v1/maneuvers/{id}", "404", 0.0007),
-            ("http", "unmatched", "404", 0.0001),
             ("grpc", "/swoop.v1.LibraryService/Lookup", "OK", 0.02),
             ("grpc", "/swoop.v1.LibraryService/Lookup", "INVALID_ARGUMENT", 12.0),
             ("http", "/odd\"route\\\n", "500", 0.3),
+            ("http", "/a", "200", 7.0),
+            ("http", "/a", "200", -1.0),
+            ("http", "/a", "200", f64::NAN),
         ];
         for (t, r, s, secs) in observations {
             m.observe_request(t, r, s, secs);
@@ -258,95 +286,86 @@ mod tests {
             index_maneuvers: 3,
         };
         let text = m.render(&gauges);
-        let families = parse(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        let e = parse(&text).unwrap_or_else(|err| panic!("{err}\n{text}"));
 
-        // Each series' _count and _sum equal the observations it was given.
-        let hist = family(&families, "swoop_request_duration_seconds");
-        for s in hist.samples.iter().filter(|s| s.name.ends_with("_count")) {
-            let (t, r) = (s.label("transport").unwrap(), s.label("route").unwrap());
-            let mine: Vec<f64> = observations
-                .iter()
-                .filter(|o| o.0 == t && o.1 == r)
-                .map(|o| o.3)
-                .collect();
-            assert_eq!(s.value, mine.len() as f64, "{t} {r}");
-            let sum = hist
-                .samples
-                .iter()
-                .find(|x| x.name.ends_with("_sum") && x.labels == s.labels)
-                .unwrap();
-            assert!((sum.value - mine.iter().sum::<f64>()).abs() < 1e-12);
-        }
-        let counts: f64 = hist
-            .samples
-            .iter()
-            .filter(|s| s.name.ends_with("_count"))
-            .map(|s| s.value)
-            .sum();
-        assert_eq!(counts, observations.len() as f64);
-        let total: f64 = family(&families, "swoop_requests_total")
-            .samples
-            .iter()
-            .map(|s| s.value)
-            .sum();
-        assert_eq!(total, observations.len() as f64);
-
-        // The escaped route reads back as given.
-        assert!(hist.samples.iter().any(|s| s.label("route") == Some("/odd\"route\\\n")));
-
-        let lookups = &family(&families, "swoop_lookups_total").samples;
-        assert_eq!((lookups[0].label("result"), lookups[0].value), (Some("confident"), 6.0));
+        assert_eq!(e.sum("swoop_requests_total", &[]), observations.len() as f64);
+        let route = [("transport", "http"), ("route", "/v1/maneuvers/{id}")];
         assert_eq!(
-            (lookups[1].label("result"), lookups[1].value),
-            (Some("not_confident"), 2.0)
+            e.sum("swoop_requests_total", &[route[0], route[1], ("status", "200")]),
+            2.0
         );
+        assert_eq!(
+            e.sum("swoop_requests_total", &[route[0], route[1], ("status", "404")]),
+            1.0
+        );
+        assert_eq!(e.sum("swoop_request_duration_seconds_count", &route), 3.0);
+        assert!((e.sum("swoop_request_duration_seconds_sum", &route) - 0.0041).abs() < 1e-12);
+        // The escaped route reads back as given.
+        assert_eq!(e.sum("swoop_requests_total", &[("route", "/odd\"route\\\n")]), 1.0);
 
-        let jobs: Vec<_> = family(&families, "swoop_jobs")
-            .samples
-            .iter()
-            .map(|s| (s.label("state").unwrap().to_owned(), s.value))
-            .collect();
-        assert_eq!(jobs, [("done".to_owned(), 4.0), ("running".to_owned(), 2.0)]);
-        assert_eq!(family(&families, "swoop_library_primitives").samples[0].value, 40.0);
+        // Every bound spelled as in BUCKETS, cumulative and inclusive;
+        // impossible durations count as 0 s.
+        let a_route = e.samples.iter().filter(|s| s.label("route") == Some("/a"));
+        let les: Vec<String> = a_route.filter_map(|s| s.label("le").map(Into::into)).collect();
+        let want: Vec<String> = BUCKETS.iter().map(f64::to_string).chain(["+Inf".into()]).collect();
+        assert_eq!(les, want);
+        let a = |le: &str| e.sum("swoop_request_duration_seconds_bucket", &[("route", "/a"), ("le", le)]);
+        assert_eq!((a("0.0005"), a("5"), a("10"), a("+Inf")), (2.0, 2.0, 3.0, 3.0));
+        assert_eq!(e.sum("swoop_request_duration_seconds_sum", &[("route", "/a")]), 7.0);
+        let lookup = |le: &str| {
+            let labels = [("route", "/swoop.v1.LibraryService/Lookup"), ("le", le)];
+            e.sum("swoop_request_duration_seconds_bucket", &labels)
+        };
+        assert_eq!((lookup("0.01"), lookup("0.025"), lookup("+Inf")), (0.0, 1.0, 2.0));
+
+        assert_eq!(e.sum("swoop_lookups_total", &[("result", "confident")]), 6.0);
+        assert_eq!(e.sum("swoop_lookups_total", &[("result", "not_confident")]), 2.0);
+        assert_eq!(
+            e.sum("swoop_jobs", &[("state", "running")]),
+            2.0,
+            "a state given twice is summed"
+        );
+        assert_eq!(
+            (e.sum("swoop_jobs", &[("state", "done")]), e.count("swoop_jobs")),
+            (4.0, 2)
+        );
+        assert_eq!(e.sum("swoop_library_primitives", &[]), 40.0);
+        assert_eq!(e.sum("swoop_index_maneuvers", &[]), 3.0);
     }
 
     #[test]
-    fn output_is_sorted_and_exact() {
+    fn denied_requests_count_by_transport_and_reason() {
+        use DeniedReason::*;
+        let all = [
+            Unauthenticated,
+            Forbidden,
+            Overloaded,
+            TooLarge,
+            UnsupportedMediaType,
+            QueueFull,
+            WatchStreamsFull,
+            ConnectionCap,
+            Timeout,
+            Conflict,
+        ];
         let m = Metrics::new();
-        // Inserted out of order: rendering sorts by transport, route, status.
-        m.observe_request("http", "/b", "500", 0.002);
-        m.observe_request("grpc", "/z.S/M", "OK", 0.0001);
-        m.observe_request("http", "/a", "200", 7.0);
-        m.observe_request("http", "/b", "200", 0.002);
-        let text = m.render(&Gauges::default());
-        let counters: Vec<&str> = text.lines().filter(|l| l.starts_with("swoop_requests_total")).collect();
+        for reason in all {
+            assert!(reason.as_str().bytes().all(|b| b.is_ascii_lowercase() || b == b'_'));
+            m.observe_denied("http", reason);
+        }
+        m.observe_denied("http", Unauthenticated);
+        m.observe_denied("grpc", Unauthenticated);
+        let e = parse(&m.render(&Gauges::default())).unwrap();
+        let denied = |t: &str, r: &str| e.sum("swoop_requests_denied_total", &[("transport", t), ("reason", r)]);
         assert_eq!(
-            counters,
-            [
-                r#"swoop_requests_total{transport="grpc",route="/z.S/M",status="OK"} 1"#,
-                r#"swoop_requests_total{transport="http",route="/a",status="200"} 1"#,
-                r#"swoop_requests_total{transport="http",route="/b",status="200"} 1"#,
-                r#"swoop_requests_total{transport="http",route="/b",status="500"} 1"#,
-            ]
+            e.count("swoop_requests_denied_total"),
+            all.len() + 1,
+            "distinct reasons"
         );
-        let a: Vec<&str> = text
-            .lines()
-            .filter(|l| l.contains(r#"route="/a""#) && !l.contains("_total"))
-            .collect();
-        let expected: Vec<String> = BUCKETS
-            .iter()
-            .map(|le| {
-                let n = if *le >= 7.0 { 1 } else { 0 };
-                format!(r#"swoop_request_duration_seconds_bucket{{transport="http",route="/a",le="{le}"}} {n}"#)
-            })
-            .chain([
-                r#"swoop_request_duration_seconds_bucket{transport="http",route="/a",le="+Inf"} 1"#.to_owned(),
-                r#"swoop_request_duration_seconds_sum{transport="http",route="/a"} 7"#.to_owned(),
-                r#"swoop_request_duration_seconds_count{transport="http",route="/a"} 1"#.to_owned(),
-            ])
-            .collect();
-        assert_eq!(a, expected);
-        assert_eq!(text, m.render(&Gauges::default()), "deterministic");
+        assert_eq!(denied("http", "unauthenticated"), 2.0);
+        assert_eq!(denied("grpc", "unauthenticated"), 1.0);
+        assert_eq!(denied("http", "unsupported_media_type"), 1.0);
+        assert_eq!(e.count("swoop_requests_total"), 0, "a denial is not a finished request");
     }
 
     #[test]
@@ -360,6 +379,7 @@ mod tests {
                         let route = if i % 2 == 0 { "/even" } else { "/odd" };
                         m.observe_request("http", route, if t % 2 == 0 { "200" } else { "503" }, 0.001);
                         m.observe_lookups(1, 1);
+                        m.observe_denied("grpc", DeniedReason::Overloaded);
                     }
                 })
             })
@@ -367,19 +387,14 @@ mod tests {
         for t in threads {
             t.join().unwrap();
         }
-        let families = parse(&m.render(&Gauges::default())).unwrap();
-        let total: f64 = family(&families, "swoop_requests_total")
-            .samples
-            .iter()
-            .map(|s| s.value)
-            .sum();
-        assert_eq!(total, 2000.0);
-        let lookups: f64 = family(&families, "swoop_lookups_total")
-            .samples
-            .iter()
-            .map(|s| s.value)
-            .sum();
-        assert_eq!(lookups, 4000.0);
+        let e = parse(&m.render(&Gauges::default())).unwrap();
+        assert_eq!(e.sum("swoop_requests_total", &[]), 2000.0);
+        assert_eq!(e.sum("swoop_request_duration_seconds_count", &[]), 2000.0);
+        assert_eq!(e.sum("swoop_lookups_total", &[]), 4000.0);
+        assert_eq!(
+            e.sum("swoop_requests_denied_total", &[("reason", "overloaded")]),
+            2000.0
+        );
     }
 
     #[test]
