@@ -10,7 +10,7 @@ mod planner;
 
 pub use error::{AppError, AppResult};
 pub use library::LookupAnswer;
-pub use planner::{PlanAnswer, PlannedTurnAnswer, TrajectoryPoint};
+pub use planner::{world_course, PlanAnswer, PlannedTurnAnswer, TrajectoryPoint};
 
 use crate::index::StateIndex;
 use crate::metrics::Metrics;

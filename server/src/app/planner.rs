@@ -52,7 +52,9 @@ fn arr(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
-fn world_course(w: &WorldInput, start: Vector3<f64>, goal: Vector3<f64>) -> AppResult<Course> {
+/// An inline world as a validated course (errors under `obstacles.`); pub
+/// so the fuzz targets can reach it without a store.
+pub fn world_course(w: &WorldInput, start: Vector3<f64>, goal: Vector3<f64>) -> AppResult<Course> {
     let b = input::required("obstacles.bounds", w.bounds)?;
     let boxed = |field: &str, b: &super::input::BoxInput| -> AppResult<Aabb> {
         Ok(Aabb::new(
