@@ -761,6 +761,11 @@ async fn bad_input_over_rest() {
         (with_state(&st("\"fast\"", &shape)), Some("state.entry_speed_mps")),
         (with_state(&st("-1", &shape)), Some("state.entry_speed_mps")),
         (with_state(&st("1e999", &shape)), Some("state.entry_speed_mps")),
+        (with_state(&st("30.5", &shape)), Some("state.entry_speed_mps")),
+        (
+            with_state(&st("1", "[[0,0,0],[1e308,0,0],[1,0.2,0],[1.2,0.7,0],[1.2,1.2,0]]")),
+            Some("state.shape_m[1].x"),
+        ),
         (with_state(&st("null", &shape)), Some("state.entry_speed_mps")),
         (
             with_state(&st("1", &serde_json::to_string(&SHAPE[..4]).unwrap())),
@@ -945,6 +950,7 @@ async fn bad_input_over_rest() {
         ("{\"course\": \"maze\", \"start_m\": [1, 2]}".to_string(), "start_m"),
         ("{\"course\": \"maze\", \"start_m\": [1, 2, 3, 4]}".to_string(), "start_m"),
         ("{\"course\": \"maze\", \"start_m\": [100, 2, 1]}".to_string(), "start_m"),
+        ("{\"course\": \"maze\", \"goal_m\": [1, -2000, 1]}".to_string(), "goal_m.y"),
         ("{\"course\": \"maze\", \"colour\": 1}".to_string(), "colour"),
         (
             "{\"course\": \"maze\", \"closure\": {\"samples\": 1}}".to_string(),

@@ -6,48 +6,88 @@
 
 use super::error::{AppError, AppResult};
 use crate::model::{JobSpec, Range, TrainingTarget};
+use crate::rest::schema;
 use serde::Deserialize;
 use swoop_core::course::BUILTIN;
-use swoop_core::library::Closure;
+use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::{ManeuverState, SHAPE_POINTS};
 use swoop_core::Vector3;
+use utoipa::ToSchema;
 
 pub const MAX_PAGE_SIZE: u32 = 1000;
 pub const DEFAULT_PAGE_SIZE: u32 = 100;
 pub const MAX_BATCH_LOOKUPS: usize = 10_000;
 /// Most next-best choices one lookup may ask for.
 pub const MAX_ALTERNATIVES: u32 = 8;
+/// Fastest entry speed a state may have (m/s): well past any quadcopter's
+/// turn, and small enough that distances between states stay finite.
+pub const MAX_ENTRY_SPEED_MPS: f64 = 30.0;
+/// Largest |coordinate| of any point a request gives (m): shape control
+/// points and world positions alike. A turn spans metres and a world
+/// hundreds at most; beyond this a distance could overflow to infinity.
+pub const MAX_COORDINATE_M: f64 = 1000.0;
+/// Closure samples (n of eq 16) a request may ask for.
+pub const MIN_CLOSURE_SAMPLES: u32 = 2;
+pub const MAX_CLOSURE_SAMPLES: u32 = 1000;
 
-#[derive(Debug, Clone, Default, Deserialize)]
+/// A maneuver state (eq 8) as a request gives it: the speed at entry and
+/// the 5 control points of the shape curve in the turn's canonical frame.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(as = ManeuverStateInput)]
 pub struct StateInput {
+    /// Speed along the path at the entry point (u of eq 8), m/s.
+    #[schema(schema_with = schema::entry_speed)]
     pub entry_speed_mps: f64,
+    /// The shape curve's control points (m), canonical frame.
+    #[schema(schema_with = schema::shape_input)]
     pub shape_m: Vec<[f64; 3]>,
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+/// The ε-closure of eq 17 and how the switch picks among close states;
+/// absent or null fields take the defaults.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ClosureInput {
+    /// Largest entry-speed difference |du| (eq 15), m/s; default 0.3.
+    #[schema(minimum = 0.0)]
     pub epsilon_u_mps: Option<f64>,
+    /// Largest mean distance between the shape curves (eq 16), m; default 0.05.
+    #[schema(minimum = 0.0)]
     pub epsilon_lambda_m: Option<f64>,
+    /// n of eq 16: points at which two shape curves are compared; default 20.
+    #[serde(default, deserialize_with = "whole::option")]
+    #[schema(schema_with = schema::closure_samples)]
     pub samples: Option<u32>,
+    /// Take authority only with a primitive shorter than the maneuver's
+    /// nominal duration; default true.
     pub require_speedup: Option<bool>,
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+/// Ask the switch about one state.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(as = LookupRequest)]
 pub struct LookupInput {
+    /// The state to look up (required).
+    #[schema(required = true, value_type = StateInput)]
     pub state: Option<StateInput>,
     pub closure: Option<ClosureInput>,
-    /// How many next-best choices to add to the answer (0 when absent).
-    #[serde(default)]
+    /// How many next-best choices to add to the answer (0 when absent):
+    /// what a pilot falls back on when its own safety check vetoes the choice.
+    #[serde(default, deserialize_with = "whole::option")]
+    #[schema(schema_with = schema::alternatives)]
     pub alternatives: Option<u32>,
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+/// Ask the switch about many states at once, with one closure.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(as = BatchLookupRequest)]
 pub struct BatchLookupInput {
+    /// The states, answered in order (1 to 10,000).
     #[serde(default)]
+    #[schema(required = true, schema_with = schema::batch_states)]
     pub states: Vec<StateInput>,
     pub closure: Option<ClosureInput>,
 }
@@ -93,58 +133,194 @@ pub struct ImportInput {
     pub replace: bool,
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+impl ImportInput {
+    /// The library file, checked as core checks it and with every state
+    /// within the bounds a lookup's state must keep, so nothing imported
+    /// can make a lookup's distance overflow.
+    pub fn library(&self) -> AppResult<Library> {
+        let library = Library::from_json(&self.library_json, "library_json")
+            .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+        for (i, m) in library.maneuvers.iter().enumerate() {
+            check_state(&format!("maneuvers[{i}].state"), &m.state)
+                .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+        }
+        Ok(library)
+    }
+}
+
+/// A reward observed flying a primitive, folded into its Q (eq 7).
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(as = ReportOutcomeRequest)]
 pub struct ReportOutcomeInput {
+    /// The primitive flown.
+    #[serde(deserialize_with = "whole::int")]
+    #[schema(minimum = 1)]
     pub primitive_id: i64,
+    /// The reward, in [-100, 10] (the range of eq 10).
+    #[schema(schema_with = schema::reward)]
     pub reward: f64,
 }
 
+/// What to learn and how: exactly one of `course` and `catalog`; absent or
+/// null optional fields take the defaults.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JobSpecInput {
     pub course: Option<String>,
     pub catalog: Option<String>,
+    #[serde(default, deserialize_with = "whole::option")]
     pub iterations: Option<u32>,
     pub epsilon: Option<f64>,
+    #[serde(default, deserialize_with = "whole::option")]
     pub seed: Option<u64>,
+    #[serde(default, deserialize_with = "whole::option")]
     pub passes: Option<u32>,
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+/// Submit a training job.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(as = SubmitJobRequest)]
 pub struct SubmitJobInput {
+    /// What to learn (required).
+    #[schema(required = true, value_type = JobSpecInput)]
     pub spec: Option<JobSpecInput>,
 }
 
-#[derive(Debug, Clone, Copy, Default, Deserialize)]
+/// An axis-aligned box (m), world frame.
+#[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(as = BoundingBoxInput)]
 pub struct BoxInput {
+    /// The low corner.
+    #[schema(value_type = schema::Vec3Input)]
     pub min_m: [f64; 3],
+    /// The high corner.
+    #[schema(value_type = schema::Vec3Input)]
     pub max_m: [f64; 3],
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+/// A world given inline instead of a built-in course's name, validated as
+/// a course file is (everything inside the bounds, start and goal free),
+/// with its fields named under `obstacles.`.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct WorldInput {
+    /// The flyable volume (required).
+    #[schema(required = true, value_type = BoxInput)]
     pub bounds: Option<BoxInput>,
+    /// Solid boxes the path must avoid.
     #[serde(default)]
     pub obstacles: Vec<BoxInput>,
+    /// Points the path must pass, in order, between start and goal.
     #[serde(default)]
+    #[schema(value_type = Vec<schema::Vec3Input>)]
     pub gates_m: Vec<[f64; 3]>,
+    /// Occupancy-grid voxel size (m).
+    #[schema(schema_with = schema::grid_resolution)]
     pub grid_resolution_m: Option<f64>,
 }
 
-#[derive(Debug, Clone, Default, Deserialize)]
+/// Plan a trajectory: exactly one of `course` and `obstacles`.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
+#[schema(as = PlanRequest)]
 pub struct PlanInput {
+    /// A built-in course.
+    #[schema(schema_with = schema::course_name_or_null)]
     pub course: Option<String>,
+    /// An inline world.
     pub obstacles: Option<WorldInput>,
+    /// Start point (m): default the course's own; required with `obstacles`.
+    #[schema(value_type = Option<schema::Vec3Input>)]
     pub start_m: Option<[f64; 3]>,
+    /// Goal point (m): default the course's own; required with `obstacles`.
+    #[schema(value_type = Option<schema::Vec3Input>)]
     pub goal_m: Option<[f64; 3]>,
+    /// Global time scale of the trajectory (1 = the nominal allocation), in
+    /// [0.01, 100]; absent means the course's stored baseline limit, or 1.
+    #[schema(minimum = 0.01, maximum = 100.0)]
     pub speed_scale: Option<f64>,
+    /// The closure of each turn's lookup.
     pub closure: Option<ClosureInput>,
+    /// Trajectory sample spacing (s).
+    #[schema(schema_with = schema::sample_interval)]
     pub sample_interval_s: Option<f64>,
+}
+
+/// Integer fields of a JSON body: JSON Schema (2020-12) counts `1.0` as an
+/// integer, so a whole-number float is taken too; `1.5`, or a value out of
+/// the type's range, is refused naming the field.
+pub mod whole {
+    use serde::de::{self, Deserializer, Unexpected, Visitor};
+    use std::fmt;
+    use std::marker::PhantomData;
+
+    /// `T`'s range as words, for the error.
+    struct Whole<T>(PhantomData<T>);
+
+    impl<'de, T: TryFrom<u64> + TryFrom<i64>> Visitor<'de> for Whole<T> {
+        type Value = T;
+
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "an integer in the range of {}", std::any::type_name::<T>())
+        }
+
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<T, E> {
+            T::try_from(v).map_err(|_| E::invalid_value(Unexpected::Unsigned(v), &self))
+        }
+
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<T, E> {
+            T::try_from(v).map_err(|_| E::invalid_value(Unexpected::Signed(v), &self))
+        }
+
+        fn visit_f64<E: de::Error>(self, v: f64) -> Result<T, E> {
+            // 2^64 and -2^63 are exact in f64; a whole float in between converts exactly.
+            let whole = v.is_finite() && v.fract() == 0.0;
+            let out = if whole && (0.0..18_446_744_073_709_551_616.0).contains(&v) {
+                T::try_from(v as u64).ok()
+            } else if whole && (-9_223_372_036_854_775_808.0..0.0).contains(&v) {
+                T::try_from(v as i64).ok()
+            } else {
+                None
+            };
+            out.ok_or_else(|| E::invalid_value(Unexpected::Float(v), &self))
+        }
+    }
+
+    /// A required integer field: `#[serde(deserialize_with = "whole::int")]`.
+    pub fn int<'de, D: Deserializer<'de>, T: TryFrom<u64> + TryFrom<i64>>(d: D) -> Result<T, D::Error> {
+        d.deserialize_any(Whole(PhantomData))
+    }
+
+    struct Maybe<T>(PhantomData<T>);
+
+    impl<'de, T: TryFrom<u64> + TryFrom<i64>> Visitor<'de> for Maybe<T> {
+        type Value = Option<T>;
+
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "null or an integer in the range of {}", std::any::type_name::<T>())
+        }
+
+        fn visit_none<E: de::Error>(self) -> Result<Option<T>, E> {
+            Ok(None)
+        }
+
+        fn visit_unit<E: de::Error>(self) -> Result<Option<T>, E> {
+            Ok(None)
+        }
+
+        fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<Option<T>, D::Error> {
+            int(d).map(Some)
+        }
+    }
+
+    /// An optional integer field (null or absent is `None`):
+    /// `#[serde(default, deserialize_with = "whole::option")]`.
+    pub fn option<'de, D: Deserializer<'de>, T: TryFrom<u64> + TryFrom<i64>>(d: D) -> Result<Option<T>, D::Error> {
+        d.deserialize_option(Maybe(PhantomData))
+    }
 }
 
 // ---- validation ----
@@ -157,11 +333,42 @@ pub fn finite(field: &str, v: f64) -> AppResult<f64> {
     }
 }
 
+/// A point a request gives: each coordinate finite and within
+/// ±[`MAX_COORDINATE_M`]; the error names the axis (`start_m.y`).
 pub fn vec3(field: &str, v: [f64; 3]) -> AppResult<Vector3<f64>> {
     for (axis, c) in ["x", "y", "z"].iter().zip(v) {
-        finite(&format!("{field}.{axis}"), c)?;
+        let f = format!("{field}.{axis}");
+        finite(&f, c)?;
+        if c.abs() > MAX_COORDINATE_M {
+            return Err(AppError::invalid(
+                f,
+                format!("must be within ±{MAX_COORDINATE_M} m, got {c}"),
+            ));
+        }
     }
     Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+/// An entry speed: finite and in [0, [`MAX_ENTRY_SPEED_MPS`]].
+pub fn entry_speed(field: &str, u: f64) -> AppResult<f64> {
+    let u = finite(field, u)?;
+    if !(0.0..=MAX_ENTRY_SPEED_MPS).contains(&u) {
+        return Err(AppError::invalid(
+            field,
+            format!("must be in [0, {MAX_ENTRY_SPEED_MPS}] m/s, got {u}"),
+        ));
+    }
+    Ok(u)
+}
+
+/// A whole state within the request bounds (speed and every control
+/// point), for states that arrive already parsed, as in a library file.
+pub fn check_state(field: &str, s: &ManeuverState) -> AppResult<()> {
+    entry_speed(&format!("{field}.entry_speed_mps"), s.entry_speed_mps)?;
+    for (i, p) in s.shape_m.iter().enumerate() {
+        vec3(&format!("{field}.shape_m[{i}]"), [p.x, p.y, p.z])?;
+    }
+    Ok(())
 }
 
 pub fn id(field: &str, v: i64) -> AppResult<i64> {
@@ -178,13 +385,7 @@ pub fn required<T>(field: &str, v: Option<T>) -> AppResult<T> {
 
 impl StateInput {
     pub fn parse(&self, field: &str) -> AppResult<ManeuverState> {
-        let u = finite(&format!("{field}.entry_speed_mps"), self.entry_speed_mps)?;
-        if u < 0.0 {
-            return Err(AppError::invalid(
-                format!("{field}.entry_speed_mps"),
-                format!("must be >= 0 m/s, got {u}"),
-            ));
-        }
+        let u = entry_speed(&format!("{field}.entry_speed_mps"), self.entry_speed_mps)?;
         if self.shape_m.len() != SHAPE_POINTS {
             return Err(AppError::invalid(
                 format!("{field}.shape_m"),
@@ -224,10 +425,10 @@ impl ClosureInput {
             c.epsilon_lambda_m = non_negative("epsilon_lambda_m", v)?;
         }
         if let Some(n) = input.samples {
-            if !(2..=1000).contains(&n) {
+            if !(MIN_CLOSURE_SAMPLES..=MAX_CLOSURE_SAMPLES).contains(&n) {
                 return Err(AppError::invalid(
                     format!("{field}.samples"),
-                    format!("must be in [2, 1000], got {n}"),
+                    format!("must be in [{MIN_CLOSURE_SAMPLES}, {MAX_CLOSURE_SAMPLES}], got {n}"),
                 ));
             }
             c.samples = n as usize;
@@ -376,6 +577,85 @@ mod tests {
         assert_eq!(s.parse("state").unwrap_err().field(), Some("state.shape_m"));
         s.entry_speed_mps = -1.0;
         assert_eq!(s.parse("state").unwrap_err().field(), Some("state.entry_speed_mps"));
+    }
+
+    #[test]
+    fn absurd_states_are_refused_naming_the_field() {
+        let ok = StateInput {
+            entry_speed_mps: MAX_ENTRY_SPEED_MPS,
+            shape_m: shape(),
+        };
+        assert!(ok.parse("state").is_ok());
+        let mut s = ok.clone();
+        s.entry_speed_mps = MAX_ENTRY_SPEED_MPS + 0.1;
+        assert_eq!(s.parse("state").unwrap_err().field(), Some("state.entry_speed_mps"));
+        let mut s = ok.clone();
+        s.shape_m[1][0] = 1e308;
+        let e = s.parse("states[3]").unwrap_err();
+        assert_eq!(e.field(), Some("states[3].shape_m[1].x"));
+        assert!(e.to_string().contains("1000"), "{e}");
+        let mut s = ok.clone();
+        s.shape_m[4][2] = -MAX_COORDINATE_M;
+        assert!(s.parse("state").is_ok(), "the bound itself is allowed");
+        assert_eq!(
+            vec3("goal_m", [0.0, 1001.0, 0.0]).unwrap_err().field(),
+            Some("goal_m.y")
+        );
+    }
+
+    #[test]
+    fn the_extreme_allowed_states_are_a_finite_distance_apart() {
+        let far = |sign: f64| ManeuverState {
+            entry_speed_mps: if sign > 0.0 { MAX_ENTRY_SPEED_MPS } else { 0.0 },
+            shape_m: [Vector3::new(sign, sign, sign) * MAX_COORDINATE_M; SHAPE_POINTS],
+        };
+        let d = far(1.0).distance(&far(-1.0), 1000);
+        assert!(d.du_mps.is_finite() && d.dlambda_m.is_finite(), "{d:?}");
+    }
+
+    #[test]
+    fn an_imported_library_keeps_the_state_bounds() {
+        let file = |speed: f64| {
+            format!(
+                r#"{{"format": "swoop-library", "version": 1, "maneuvers": [{{"label": "a",
+                "state": {{"entry_speed_mps": {speed}, "shape_m": [[0,0,0],[1,0,0],[2,0,0],[3,0,0],[4,0,0]]}},
+                "nominal_duration_s": 1.0, "actions": []}}]}}"#
+            )
+        };
+        let input = |text: String| ImportInput {
+            library_json: text,
+            replace: false,
+        };
+        assert_eq!(input(file(2.0)).library().unwrap().maneuvers.len(), 1);
+        let e = input(file(1e300)).library().unwrap_err();
+        assert_eq!(e.field(), Some("library_json"));
+        assert!(e.to_string().contains("maneuvers[0].state.entry_speed_mps"), "{e}");
+    }
+
+    #[test]
+    fn integer_fields_take_whole_floats_only() {
+        let spec = |json: &str| serde_json::from_str::<JobSpecInput>(json);
+        let s = spec(r#"{"course": "lab", "iterations": 12.0, "seed": 3e3, "passes": null}"#).unwrap();
+        assert_eq!((s.iterations, s.seed, s.passes), (Some(12), Some(3000), None));
+        assert_eq!(spec(r#"{"course": "lab"}"#).unwrap().iterations, None);
+        for bad in [
+            r#"{"iterations": 1.5}"#,
+            r#"{"iterations": -1}"#,
+            r#"{"iterations": 4294967296}"#,
+            r#"{"seed": -1.0}"#,
+            r#"{"seed": 1e20}"#,
+            r#"{"passes": "2"}"#,
+        ] {
+            assert!(spec(bad).is_err(), "{bad} was accepted");
+        }
+        let outcome: ReportOutcomeInput = serde_json::from_str(r#"{"primitive_id": 7.0, "reward": 1}"#).unwrap();
+        assert_eq!(outcome.primitive_id, 7);
+        let lookup: LookupInput =
+            serde_json::from_str(r#"{"alternatives": 2.0, "closure": {"samples": 30.0}}"#).unwrap();
+        assert_eq!(
+            (lookup.alternatives, lookup.closure.unwrap().samples),
+            (Some(2), Some(30))
+        );
     }
 
     #[test]

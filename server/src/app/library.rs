@@ -11,7 +11,6 @@ use crate::metrics::Gauges;
 use crate::model::{LibraryStats, ManeuverRecord, Page, PrimitiveRecord};
 use crate::store::ManeuverFilter;
 use swoop_core::learning::{BEST, PUNISHMENT};
-use swoop_core::library::Library;
 
 /// The switch's answer for one state (eq 14), with what explains it: the
 /// index's own answer.
@@ -126,8 +125,7 @@ impl App {
     /// Returns the ids given to the file's maneuvers (in file order) and how
     /// many primitives they carry.
     pub async fn import(&self, req: &ImportInput) -> AppResult<(Vec<i64>, u64)> {
-        let library = Library::from_json(&req.library_json, "library_json")
-            .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+        let library = req.library()?;
         let _writes = self.library_writes.lock().await;
         let stored = self.store.import(&library, req.replace).await?;
         let ids: Vec<i64> = stored.iter().map(|m| m.id).collect();

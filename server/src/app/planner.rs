@@ -5,6 +5,7 @@
 use super::input::{self, finite, vec3, ClosureInput, PlanInput, WorldInput};
 use super::library::LookupAnswer;
 use super::{App, AppError, AppResult};
+use crate::rest::schema;
 use serde::Serialize;
 use std::sync::Arc;
 use swoop_core::course::{Course, CourseError, Gate, BUILTIN};
@@ -12,6 +13,7 @@ use swoop_core::geometry::Aabb;
 use swoop_core::maneuver::{Maneuver, ManeuverState};
 use swoop_core::mission::{Mission, MissionConfig, MissionError};
 use swoop_core::Vector3;
+use utoipa::ToSchema;
 
 /// Largest occupancy grid a request may ask for (voxels), so one request
 /// cannot take the server's memory.
@@ -19,31 +21,54 @@ pub const MAX_GRID_VOXELS: f64 = 20e6;
 /// Most trajectory samples in one answer.
 pub const MAX_SAMPLES: f64 = 100_000.0;
 
-#[derive(Debug, Clone, Serialize)]
+/// One sample of the planned trajectory (world frame).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = TrajectorySample)]
 pub struct TrajectoryPoint {
     pub t_s: f64,
+    #[schema(value_type = schema::Vec3)]
     pub position_m: [f64; 3],
+    #[schema(value_type = schema::Vec3)]
     pub velocity_mps: [f64; 3],
+    #[schema(value_type = schema::Vec3)]
     pub acceleration_mps2: [f64; 3],
 }
 
-#[derive(Debug, Clone, Serialize)]
+/// One turn of the nominal path, its maneuver state and the switch's decision.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = PlannedTurn)]
 pub struct PlannedTurnAnswer {
+    /// The turn's position along the path.
     pub index: u32,
+    /// The path's corner at the turn (world frame, m).
+    #[schema(value_type = schema::Vec3)]
     pub corner_m: [f64; 3],
     pub turn_angle_deg: f64,
+    /// When the nominal trajectory enters the turn (s).
     pub entry_time_s: f64,
+    /// When it leaves the turn (s).
     pub exit_time_s: f64,
+    /// The maneuver state as the nominal trajectory enters the turn; null
+    /// when it cannot be fitted.
+    #[schema(value_type = Option<schema::ManeuverState>)]
     pub state: Option<ManeuverState>,
+    /// The switch's decision for that state; null when `state` is null.
     pub decision: Option<LookupAnswer>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+/// A planned trajectory with its turns.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = PlanResponse)]
 pub struct PlanAnswer {
+    /// The time scale used.
     pub speed_scale: f64,
     pub duration_s: f64,
+    /// Length of the nominal path (m).
     pub length_m: f64,
+    /// The shortened path's corners, start to goal (m).
+    #[schema(value_type = Vec<schema::Vec3>)]
     pub waypoints_m: Vec<[f64; 3]>,
+    /// The trajectory sampled every `sample_interval_s`, and at its end.
     pub samples: Vec<TrajectoryPoint>,
     pub turns: Vec<PlannedTurnAnswer>,
 }

@@ -29,21 +29,29 @@ pub struct IndexedManeuver {
 
 /// The answer to a lookup: same content as core's `Decision`, with store ids.
 /// Serialised as is in REST answers.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
+#[schema(as = LookupResponse)]
 pub struct Lookup {
     /// ξ: an ε-close state with a qualifying positive-Q action exists.
     pub confident: bool,
-    /// The chosen maneuver, or the nearest one (by shape distance) when not confident.
+    /// The chosen maneuver, or the nearest one (by shape distance) when not
+    /// confident; null when the library is empty.
     pub maneuver_id: Option<i64>,
     pub maneuver_label: Option<String>,
+    /// Distance from the query to that maneuver's state.
+    #[schema(value_type = Option<crate::rest::schema::StateDistance>)]
     pub distance: Option<StateDistance>,
+    /// The chosen primitive; null when not confident.
     pub primitive_id: Option<i64>,
+    #[schema(value_type = Option<crate::rest::schema::Primitive>)]
     pub primitive: Option<Primitive>,
+    /// The chosen primitive's Q; null when not confident.
     pub q: Option<f64>,
     pub visits: Option<u64>,
     /// The next-best confident choices, best first, when asked for: what a
     /// pilot falls back on when its own safety check vetoes the choice.
     #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[schema(no_recursion)]
     pub alternatives: Vec<Lookup>,
 }
 

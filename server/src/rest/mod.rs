@@ -1,9 +1,11 @@
 //! The REST transport (axum) over the application layer.
 
+pub mod contract;
 mod error;
 mod extract;
 mod handlers;
 pub mod openapi;
+pub mod schema;
 
 pub use error::ApiError;
 
