@@ -290,13 +290,18 @@ impl Store {
     /// Every maneuver with its actions, by id (actions by ordinal): what the
     /// in-memory index is built from.
     pub async fn load_all(&self) -> StoreResult<Vec<IndexedManeuver>> {
+        // One read transaction, so both lists come from the same snapshot: a
+        // maneuver written between the two reads would otherwise leave its
+        // primitives without their maneuver.
+        let mut snapshot = self.read.begin().await?;
         let maneuvers =
             sqlx::query("SELECT id, label, entry_speed_mps, shape_m, nominal_duration_s FROM maneuvers ORDER BY id")
-                .fetch_all(&self.read)
+                .fetch_all(&mut *snapshot)
                 .await?;
         let primitives = sqlx::query("SELECT * FROM primitives ORDER BY maneuver_id, ordinal")
-            .fetch_all(&self.read)
+            .fetch_all(&mut *snapshot)
             .await?;
+        snapshot.commit().await?;
         let mut out: Vec<IndexedManeuver> = Vec::with_capacity(maneuvers.len());
         for row in &maneuvers {
             out.push(IndexedManeuver {
