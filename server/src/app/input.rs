@@ -138,8 +138,14 @@ impl ImportInput {
     /// within the bounds a lookup's state must keep, so nothing imported
     /// can make a lookup's distance overflow.
     pub fn library(&self) -> AppResult<Library> {
-        let library = Library::from_json(&self.library_json, "library_json")
-            .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+        // Integer fields take whole-number floats here too (`"visits": 3.0`),
+        // as in every JSON body; only a file core refuses pays the re-parse.
+        let library = match Library::from_json(&self.library_json, "library_json") {
+            Ok(library) => library,
+            Err(e) => whole::integers_written_as_floats(&self.library_json)
+                .and_then(|text| Library::from_json(&text, "library_json").ok())
+                .ok_or_else(|| AppError::invalid("library_json", e.to_string()))?,
+        };
         for (i, m) in library.maneuvers.iter().enumerate() {
             check_state(&format!("maneuvers[{i}].state"), &m.state)
                 .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
@@ -314,6 +320,36 @@ pub mod whole {
         fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<Option<T>, D::Error> {
             int(d).map(Some)
         }
+    }
+
+    /// `text` with every whole-number float (`3.0`, `1e2`) written as an
+    /// integer, for a deserialiser without [`int`]; `None` when it is not
+    /// JSON or has none. Floats keep their values (an f64 field reads `3`
+    /// as 3.0); -0.0 keeps its sign and stays a float.
+    pub fn integers_written_as_floats(text: &str) -> Option<String> {
+        fn walk(v: &mut serde_json::Value, changed: &mut bool) {
+            use serde_json::Value;
+            match v {
+                Value::Number(n) if n.is_f64() => {
+                    let f = n.as_f64().unwrap_or(f64::NAN);
+                    let whole = f.is_finite() && f.fract() == 0.0 && !(f == 0.0 && f.is_sign_negative());
+                    if whole && (0.0..18_446_744_073_709_551_616.0).contains(&f) {
+                        *v = Value::from(f as u64);
+                        *changed = true;
+                    } else if whole && (-9_223_372_036_854_775_808.0..0.0).contains(&f) {
+                        *v = Value::from(f as i64);
+                        *changed = true;
+                    }
+                }
+                Value::Array(items) => items.iter_mut().for_each(|i| walk(i, changed)),
+                Value::Object(map) => map.values_mut().for_each(|i| walk(i, changed)),
+                _ => {}
+            }
+        }
+        let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
+        let mut changed = false;
+        walk(&mut value, &mut changed);
+        changed.then(|| value.to_string())
     }
 
     /// An optional integer field (null or absent is `None`):
@@ -627,6 +663,8 @@ mod tests {
             replace: false,
         };
         assert_eq!(input(file(2.0)).library().unwrap().maneuvers.len(), 1);
+        let whole = file(2.0).replace("\"version\": 1", "\"version\": 1.0");
+        assert_eq!(input(whole).library().unwrap().maneuvers.len(), 1, "version 1.0");
         let e = input(file(1e300)).library().unwrap_err();
         assert_eq!(e.field(), Some("library_json"));
         assert!(e.to_string().contains("maneuvers[0].state.entry_speed_mps"), "{e}");

@@ -3,7 +3,7 @@
 
 use super::error::{ApiError, ApiResult};
 use super::extract::{Body, Query};
-use super::schema::{self, JobEvent, LibraryFile};
+use super::schema::{self, JobEvent, LibraryFile, LibraryFileInput};
 use crate::app::input::{
     BatchLookupInput, ImportInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput, PlanInput,
     RangeInput, ReportOutcomeInput, SubmitJobInput,
@@ -418,7 +418,7 @@ pub struct ImportAnswer {
 /// whole or not at all.
 #[utoipa::path(post, path = "/v1/library/import", operation_id = "importLibrary", tag = TAG_LIBRARY,
     params(ImportQuery),
-    request_body = LibraryFile,
+    request_body = LibraryFileInput,
     responses((status = 200, description = "What was stored.", body = ImportAnswer)))]
 pub async fn import(
     State(app): AppState,

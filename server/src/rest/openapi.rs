@@ -62,6 +62,8 @@ pub const API_KEY_HEADER: &str = "x-api-key";
         crate::app::input::StateInput,
         schema::LibraryAction,
         schema::LibraryManeuver,
+        schema::LibraryActionInput,
+        schema::LibraryManeuverInput,
     )),
     tags(
         (name = TAG_LIBRARY, description = "The library of learned maneuvers and the confidence switch."),

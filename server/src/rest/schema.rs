@@ -151,66 +151,104 @@ fn profile_input(what: &str, bound: f64) -> ArrayBuilder {
         )))
 }
 
-schema!(
-    /// One action in a library file.
-    LibraryAction => ObjectBuilder::new()
-        .property(
-            "primitive",
-            ObjectBuilder::new()
-                .property(
-                    "duration_s",
-                    number().minimum(Some(MIN_DURATION_S)).maximum(Some(MAX_DURATION_S)),
-                )
-                .property("roll_rad", profile_input("Roll (rad)", MAX_TILT_RAD))
-                .property("pitch_rad", profile_input("Pitch (rad)", MAX_TILT_RAD))
-                .property("yaw_rate_radps", profile_input("Yaw rate (rad/s)", MAX_YAW_RATE_RADPS))
-                .required("duration_s")
-                .required("roll_rad")
-                .required("pitch_rad")
-                .required("yaw_rate_radps"),
-        )
+/// One action of a library file; `primitive` is `Primitive` or its bounded input form.
+fn library_action(primitive: RefOr<Schema>) -> ObjectBuilder {
+    ObjectBuilder::new()
+        .property("primitive", primitive)
         .property("q", number().description(Some("Running mean of the rewards (eq 7).")))
         .property("visits", integer().minimum(Some(0)))
         .required("primitive")
         .required("q")
         .required("visits")
-);
+}
 
-schema!(
-    /// One maneuver in a library file.
-    LibraryManeuver => ObjectBuilder::new()
+fn library_maneuver(state: RefOr<Schema>, action: Ref) -> ObjectBuilder {
+    ObjectBuilder::new()
         .property("label", ObjectBuilder::new().schema_type(Type::String))
-        .property("state", reference::<crate::app::input::StateInput>())
+        .property("state", state)
         .property("nominal_duration_s", number())
-        .property("actions", ArrayBuilder::new().items(reference::<LibraryAction>()))
+        .property("actions", ArrayBuilder::new().items(action))
         .required("label")
         .required("state")
         .required("nominal_duration_s")
         .required("actions")
-);
+}
 
-schema!(
-    /// The portable library file, as export writes it and import reads it.
-    LibraryFile => ObjectBuilder::new()
-        .description(Some(
-            "The portable library file (`*.swooplib.json`, UTF-8 JSON, format version 1). Maneuvers and actions keep \
-             their order. On import, states must be within the bounds a lookup's state keeps, primitives within eq 9's \
-             bounds and Table II's duration range; unknown fields are ignored.",
-        ))
+fn library_file(maneuver: Ref, description: &str) -> ObjectBuilder {
+    ObjectBuilder::new()
+        .description(Some(description))
         .property(
             "format",
             ObjectBuilder::new()
                 .schema_type(Type::String)
                 .enum_values(Some([swoop_core::library::FORMAT])),
         )
-        .property(
-            "version",
-            integer().enum_values(Some([swoop_core::library::VERSION])),
-        )
-        .property("maneuvers", ArrayBuilder::new().items(reference::<LibraryManeuver>()))
+        .property("version", integer().enum_values(Some([swoop_core::library::VERSION])))
+        .property("maneuvers", ArrayBuilder::new().items(maneuver))
         .required("format")
         .required("version")
         .required("maneuvers")
+}
+
+schema!(
+    /// One action in an exported library file.
+    LibraryAction => library_action(reference::<Primitive>().into())
+);
+
+schema!(
+    /// One maneuver in an exported library file.
+    LibraryManeuver => library_maneuver(reference::<ManeuverState>().into(), reference::<LibraryAction>())
+);
+
+schema!(
+    /// The portable library file as export writes it.
+    LibraryFile => library_file(
+        reference::<LibraryManeuver>(),
+        "The portable library file (`*.swooplib.json`, UTF-8 JSON, format version 1), maneuvers and actions in \
+         store order.",
+    )
+);
+
+schema!(
+    /// One action in a library file to import: the primitive within eq 9's
+    /// bounds and Table II's duration range.
+    LibraryActionInput => library_action(
+        ObjectBuilder::new()
+            .property("duration_s", number().minimum(Some(MIN_DURATION_S)).maximum(Some(MAX_DURATION_S)))
+            .property("roll_rad", profile_input("Roll (rad)", MAX_TILT_RAD))
+            .property("pitch_rad", profile_input("Pitch (rad)", MAX_TILT_RAD))
+            .property("yaw_rate_radps", profile_input("Yaw rate (rad/s)", MAX_YAW_RATE_RADPS))
+            .required("duration_s")
+            .required("roll_rad")
+            .required("pitch_rad")
+            .required("yaw_rate_radps")
+            .into()
+    )
+);
+
+schema!(
+    /// One maneuver in a library file to import: its state within the
+    /// bounds a lookup's state keeps (unknown fields are ignored).
+    LibraryManeuverInput => library_maneuver(
+        ObjectBuilder::new()
+            .property("entry_speed_mps", entry_speed())
+            .property("shape_m", shape_input())
+            .required("entry_speed_mps")
+            .required("shape_m")
+            .into(),
+        reference::<LibraryActionInput>(),
+    )
+);
+
+schema!(
+    /// The portable library file as import reads it.
+    LibraryFileInput => library_file(
+        reference::<LibraryManeuverInput>(),
+        "The portable library file (as export writes it). On import, every state must be within the bounds a \
+         lookup's state keeps, every primitive within eq 9's bounds (the curve, so a quadratic's middle control \
+         value may lie beyond them) and Table II's duration range; unknown fields are ignored. It lands whole or \
+         not at all.",
+    )
 );
 
 schema!(
