@@ -26,6 +26,10 @@ pub const MAX_ENTRY_SPEED_MPS: f64 = 30.0;
 /// points and world positions alike. A turn spans metres and a world
 /// hundreds at most; beyond this a distance could overflow to infinity.
 pub const MAX_COORDINATE_M: f64 = 1000.0;
+/// Most visits an imported action may carry: far beyond any fleet's
+/// flights, and small enough that counting on (and summing them in the
+/// store's 64-bit integers) cannot overflow.
+pub const MAX_VISITS: u64 = 1_000_000_000_000;
 /// Closure samples (n of eq 16) a request may ask for.
 pub const MIN_CLOSURE_SAMPLES: u32 = 2;
 pub const MAX_CLOSURE_SAMPLES: u32 = 1000;
@@ -142,13 +146,27 @@ impl ImportInput {
         // as in every JSON body; only a file core refuses pays the re-parse.
         let library = match Library::from_json(&self.library_json, "library_json") {
             Ok(library) => library,
-            Err(e) => whole::integers_written_as_floats(&self.library_json)
-                .and_then(|text| Library::from_json(&text, "library_json").ok())
-                .ok_or_else(|| AppError::invalid("library_json", e.to_string()))?,
+            Err(e) => match whole::integers_written_as_floats(&self.library_json) {
+                // The rewritten file's error, if any, is the one still to fix.
+                Some(text) => Library::from_json(&text, "library_json")
+                    .map_err(|e| AppError::invalid("library_json", e.to_string()))?,
+                None => return Err(AppError::invalid("library_json", e.to_string())),
+            },
         };
         for (i, m) in library.maneuvers.iter().enumerate() {
             check_state(&format!("maneuvers[{i}].state"), &m.state)
                 .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+            for (j, a) in m.actions.iter().enumerate() {
+                if a.visits > MAX_VISITS {
+                    return Err(AppError::invalid(
+                        "library_json",
+                        format!(
+                            "maneuvers[{i}].actions[{j}].visits: at most {MAX_VISITS}, got {}",
+                            a.visits
+                        ),
+                    ));
+                }
+            }
         }
         Ok(library)
     }
@@ -161,7 +179,7 @@ impl ImportInput {
 pub struct ReportOutcomeInput {
     /// The primitive flown.
     #[serde(deserialize_with = "whole::int")]
-    #[schema(minimum = 1)]
+    #[schema(minimum = 1, maximum = 9_223_372_036_854_775_807_i64)]
     pub primitive_id: i64,
     /// The reward, in [-100, 10] (the range of eq 10).
     #[schema(schema_with = schema::reward)]
@@ -665,6 +683,9 @@ mod tests {
         assert_eq!(input(file(2.0)).library().unwrap().maneuvers.len(), 1);
         let whole = file(2.0).replace("\"version\": 1", "\"version\": 1.0");
         assert_eq!(input(whole).library().unwrap().maneuvers.len(), 1, "version 1.0");
+        let many = file(2.0).replace("\"actions\": []", &format!("\"actions\": [{{\"primitive\": {{\"duration_s\": 1, \"roll_rad\": [0, 0], \"pitch_rad\": [0, 0], \"yaw_rate_radps\": [0, 0]}}, \"q\": 1, \"visits\": {}}}]", MAX_VISITS + 1));
+        let e = input(many).library().unwrap_err();
+        assert!(e.to_string().contains("maneuvers[0].actions[0].visits"), "{e}");
         let e = input(file(1e300)).library().unwrap_err();
         assert_eq!(e.field(), Some("library_json"));
         assert!(e.to_string().contains("maneuvers[0].state.entry_speed_mps"), "{e}");

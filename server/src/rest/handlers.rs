@@ -36,7 +36,7 @@ pub const TAG_OPS: &str = "operations";
 #[allow(dead_code)] // read as text by `path_id`, so a bad id is our 400
 pub struct IdPath {
     /// The record's id, a positive integer; text that is not one is a 400 naming `id`.
-    #[param(minimum = 1)]
+    #[param(minimum = 1, maximum = 9_223_372_036_854_775_807_i64)]
     id: i64,
 }
 
@@ -107,7 +107,7 @@ pub struct ManeuverQuery {
     min_altitude_change_m: Option<f64>,
     max_altitude_change_m: Option<f64>,
     /// Only the maneuvers this training job learned.
-    #[param(minimum = 1)]
+    #[param(minimum = 1, maximum = 9_223_372_036_854_775_807_i64)]
     job_id: Option<i64>,
 }
 
@@ -184,7 +184,7 @@ pub async fn get_maneuver(State(app): AppState, Path(id): Path<String>) -> ApiRe
 #[serde(deny_unknown_fields)]
 pub struct PrimitiveQuery {
     /// Only this maneuver's primitives; an unknown maneuver is a 404.
-    #[param(minimum = 1)]
+    #[param(minimum = 1, maximum = 9_223_372_036_854_775_807_i64)]
     maneuver_id: Option<i64>,
     /// Most items in the page, at most 1000; 0 (or absent) means 100.
     #[serde(default)]

@@ -152,11 +152,12 @@ fn profile_input(what: &str, bound: f64) -> ArrayBuilder {
 }
 
 /// One action of a library file; `primitive` is `Primitive` or its bounded input form.
-fn library_action(primitive: RefOr<Schema>) -> ObjectBuilder {
+/// `max_visits`: the bound an import holds visits to (none in an export).
+fn library_action(primitive: RefOr<Schema>, max_visits: Option<u64>) -> ObjectBuilder {
     ObjectBuilder::new()
         .property("primitive", primitive)
         .property("q", number().description(Some("Running mean of the rewards (eq 7).")))
-        .property("visits", integer().minimum(Some(0)))
+        .property("visits", integer().minimum(Some(0)).maximum(max_visits))
         .required("primitive")
         .required("q")
         .required("visits")
@@ -192,7 +193,7 @@ fn library_file(maneuver: Ref, description: &str) -> ObjectBuilder {
 
 schema!(
     /// One action in an exported library file.
-    LibraryAction => library_action(reference::<Primitive>().into())
+    LibraryAction => library_action(reference::<Primitive>().into(), None)
 );
 
 schema!(
@@ -222,7 +223,8 @@ schema!(
             .required("roll_rad")
             .required("pitch_rad")
             .required("yaw_rate_radps")
-            .into()
+            .into(),
+        Some(crate::app::input::MAX_VISITS),
     )
 );
 
