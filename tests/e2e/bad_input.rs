@@ -761,7 +761,7 @@ async fn bad_input_over_rest() {
         (with_state(&st("\"fast\"", &shape)), Some("state.entry_speed_mps")),
         (with_state(&st("-1", &shape)), Some("state.entry_speed_mps")),
         (with_state(&st("1e999", &shape)), Some("state.entry_speed_mps")),
-        (with_state(&st("30.5", &shape)), Some("state.entry_speed_mps")),
+        (with_state(&st("100.5", &shape)), Some("state.entry_speed_mps")),
         (
             with_state(&st("1", "[[0,0,0],[1e308,0,0],[1,0.2,0],[1.2,0.7,0],[1.2,1.2,0]]")),
             Some("state.shape_m[1].x"),

@@ -19,17 +19,16 @@ pub const DEFAULT_PAGE_SIZE: u32 = 100;
 pub const MAX_BATCH_LOOKUPS: usize = 10_000;
 /// Most next-best choices one lookup may ask for.
 pub const MAX_ALTERNATIVES: u32 = 8;
-/// Fastest entry speed a state may have (m/s): well past any quadcopter's
-/// turn, and small enough that distances between states stay finite.
-pub const MAX_ENTRY_SPEED_MPS: f64 = 30.0;
+/// Fastest entry speed a state may have (m/s): past the fastest racing
+/// quadcopters, and small enough that distances between states stay finite.
+pub const MAX_ENTRY_SPEED_MPS: f64 = 100.0;
 /// Largest |coordinate| of any point a request gives (m): shape control
 /// points and world positions alike. A turn spans metres and a world
 /// hundreds at most; beyond this a distance could overflow to infinity.
 pub const MAX_COORDINATE_M: f64 = 1000.0;
-/// Most visits an imported action may carry: far beyond any fleet's
-/// flights, and small enough that counting on (and summing them in the
-/// store's 64-bit integers) cannot overflow.
-pub const MAX_VISITS: u64 = 1_000_000_000_000;
+/// Most visits an imported action may carry: what the store's 64-bit
+/// signed integer column holds.
+pub const MAX_VISITS: u64 = i64::MAX as u64;
 /// Closure samples (n of eq 16) a request may ask for.
 pub const MIN_CLOSURE_SAMPLES: u32 = 2;
 pub const MAX_CLOSURE_SAMPLES: u32 = 1000;

@@ -2,7 +2,7 @@
 //! `#[utoipa::path]` annotations and the request and answer types, so it
 //! cannot drift from them. Security and the errors every operation shares
 //! are added from data: the role table of [`super::contract`] and
-//! [`shared_errors`]. Tests check that every route is in it.
+//! `shared_errors`. Tests check that every route is in it.
 
 use super::contract::{self, Role};
 use super::handlers::{self as h, TAG_LIBRARY, TAG_OPS, TAG_PLANNING, TAG_TRAINING};

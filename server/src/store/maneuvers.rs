@@ -264,7 +264,10 @@ impl Store {
         .fetch_one(&self.read)
         .await?;
         let prims = sqlx::query(
-            "SELECT COUNT(*) AS n, COALESCE(SUM(visits), 0) AS visits, \
+            // Visits summed in two 32-bit halves, so a library of huge
+            // counts cannot overflow SQLite's 64-bit SUM.
+            "SELECT COUNT(*) AS n, COALESCE(SUM(visits >> 32), 0) AS visits_hi, \
+             COALESCE(SUM(visits & 4294967295), 0) AS visits_lo, \
              COUNT(DISTINCT CASE WHEN q > 0 THEN maneuver_id END) AS confident FROM primitives",
         )
         .fetch_one(&self.read)
@@ -279,7 +282,11 @@ impl Store {
             maneuvers: row.try_get::<i64, _>("n")? as u64,
             primitives: prims.try_get::<i64, _>("n")? as u64,
             confident_maneuvers: prims.try_get::<i64, _>("confident")? as u64,
-            total_visits: prims.try_get::<i64, _>("visits")? as u64,
+            total_visits: {
+                let hi = prims.try_get::<i64, _>("visits_hi")? as i128;
+                let lo = prims.try_get::<i64, _>("visits_lo")? as i128;
+                u64::try_from((hi << 32) + lo).unwrap_or(u64::MAX)
+            },
             entry_speed_mps: range("u0", "u1")?,
             turn_angle_deg: range("a0", "a1")?,
             altitude_change_m: range("z0", "z1")?,
