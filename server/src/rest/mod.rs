@@ -5,6 +5,7 @@ mod extract;
 mod guard;
 mod handlers;
 pub mod openapi;
+pub mod schema;
 
 pub use error::ApiError;
 

@@ -264,7 +264,10 @@ impl Store {
         .fetch_one(&self.read)
         .await?;
         let prims = sqlx::query(
-            "SELECT COUNT(*) AS n, COALESCE(SUM(visits), 0) AS visits, \
+            // Visits summed in two 32-bit halves, so a library of huge
+            // counts cannot overflow SQLite's 64-bit SUM.
+            "SELECT COUNT(*) AS n, COALESCE(SUM(visits >> 32), 0) AS visits_hi, \
+             COALESCE(SUM(visits & 4294967295), 0) AS visits_lo, \
              COUNT(DISTINCT CASE WHEN q > 0 THEN maneuver_id END) AS confident FROM primitives",
         )
         .fetch_one(&self.read)
@@ -279,7 +282,11 @@ impl Store {
             maneuvers: row.try_get::<i64, _>("n")? as u64,
             primitives: prims.try_get::<i64, _>("n")? as u64,
             confident_maneuvers: prims.try_get::<i64, _>("confident")? as u64,
-            total_visits: prims.try_get::<i64, _>("visits")? as u64,
+            total_visits: {
+                let hi = prims.try_get::<i64, _>("visits_hi")? as i128;
+                let lo = prims.try_get::<i64, _>("visits_lo")? as i128;
+                u64::try_from((hi << 32) + lo).unwrap_or(u64::MAX)
+            },
             entry_speed_mps: range("u0", "u1")?,
             turn_angle_deg: range("a0", "a1")?,
             altitude_change_m: range("z0", "z1")?,
@@ -290,13 +297,18 @@ impl Store {
     /// Every maneuver with its actions, by id (actions by ordinal): what the
     /// in-memory index is built from.
     pub async fn load_all(&self) -> StoreResult<Vec<IndexedManeuver>> {
+        // One read transaction, so both lists come from the same snapshot: a
+        // maneuver written between the two reads would otherwise leave its
+        // primitives without their maneuver.
+        let mut snapshot = self.read.begin().await?;
         let maneuvers =
             sqlx::query("SELECT id, label, entry_speed_mps, shape_m, nominal_duration_s FROM maneuvers ORDER BY id")
-                .fetch_all(&self.read)
+                .fetch_all(&mut *snapshot)
                 .await?;
         let primitives = sqlx::query("SELECT * FROM primitives ORDER BY maneuver_id, ordinal")
-            .fetch_all(&self.read)
+            .fetch_all(&mut *snapshot)
             .await?;
+        snapshot.commit().await?;
         let mut out: Vec<IndexedManeuver> = Vec::with_capacity(maneuvers.len());
         for row in &maneuvers {
             out.push(IndexedManeuver {
