@@ -667,7 +667,9 @@ async fn import_export_round_trip_over_grpc() {
         assert_eq!(a, b);
     }
 
-    // Importing again adds; with replace, the file is all the store holds.
+    // Importing again stores nothing twice: every maneuver is reported as a
+    // duplicate of the one holding its state. With replace, the file is all
+    // the store holds, under new ids: an id is never given twice.
     let twice = library
         .import_library(pb::ImportLibraryRequest {
             library_json: file.clone(),
@@ -676,10 +678,12 @@ async fn import_export_round_trip_over_grpc() {
         .await
         .expect("ImportLibrary")
         .into_inner();
-    assert!(twice.maneuver_ids.iter().all(|id| !imported.maneuver_ids.contains(id)));
-    let doubled = Library::from_json(&export(&server).await, "doubled").unwrap();
-    assert_eq!(doubled.maneuvers.len(), 2 * parsed.maneuvers.len());
-    assert_eq!(stats(&server).await.maneuvers, 2 * parsed.maneuvers.len() as u64);
+    assert_eq!((twice.maneuvers, twice.primitives), (0, 0));
+    assert_eq!(twice.duplicates, parsed.maneuvers.len() as u64);
+    assert_eq!(twice.maneuver_ids, imported.maneuver_ids);
+    assert_eq!(export(&server).await, file, "a second import changes nothing");
+    assert_eq!(stats(&server).await.maneuvers, parsed.maneuvers.len() as u64);
+    let old_primitives: Vec<i64> = all_primitive_ids(&server).await;
     let replaced = library
         .import_library(pb::ImportLibraryRequest {
             library_json: file.clone(),
@@ -689,6 +693,21 @@ async fn import_export_round_trip_over_grpc() {
         .expect("ImportLibrary")
         .into_inner();
     assert_eq!(replaced.maneuvers, parsed.maneuvers.len() as u64);
+    assert_eq!(replaced.duplicates, 0);
+    assert!(
+        replaced
+            .maneuver_ids
+            .iter()
+            .all(|id| !imported.maneuver_ids.contains(id)),
+        "maneuver ids reused after a replace: {:?} then {:?}",
+        imported.maneuver_ids,
+        replaced.maneuver_ids
+    );
+    let new_primitives = all_primitive_ids(&server).await;
+    assert!(
+        new_primitives.iter().all(|id| !old_primitives.contains(id)),
+        "primitive ids reused after a replace"
+    );
     assert_eq!(export(&server).await, file);
     let s = stats(&server).await;
     assert_eq!(
@@ -771,10 +790,15 @@ async fn import_export_round_trip_over_rest() {
         assert_same(&lookup_json(&a), &lookup_rest(&server, &state).await, &m.label);
     }
 
-    // Twice adds; ?replace=true leaves exactly the file.
-    let (status, _) = server.post_raw("/v1/library/import", file.clone()).await;
+    // Twice stores nothing twice; ?replace=true leaves exactly the file.
+    let (status, twice) = server.post_raw("/v1/library/import", file.clone()).await;
     assert_eq!(status, StatusCode::OK);
-    assert_eq!(stats(&server).await.maneuvers, 6);
+    assert_eq!(
+        (twice["maneuvers"].as_u64(), twice["duplicates"].as_u64()),
+        (Some(0), Some(3))
+    );
+    assert_eq!(twice["maneuver_ids"], imported["maneuver_ids"]);
+    assert_eq!(stats(&server).await.maneuvers, 3);
     let (status, replaced) = server.post_raw("/v1/library/import?replace=true", file.clone()).await;
     assert_eq!(status, StatusCode::OK, "{replaced}");
     assert_eq!(replaced["maneuvers"], 3);
@@ -787,4 +811,13 @@ async fn import_export_round_trip_over_rest() {
     assert_eq!(status, StatusCode::OK);
     assert_eq!(server.get_text("/v1/library/export").await.1, file);
     server.assert_healthy().await;
+}
+
+/// The ids of every stored primitive, from each maneuver's record.
+async fn all_primitive_ids(server: &Server) -> Vec<i64> {
+    let mut ids = Vec::new();
+    for m in all_maneuvers(server, None, 1000).await {
+        ids.extend(get_maneuver(server, m.id).await.primitives.iter().map(|p| p.id));
+    }
+    ids
 }

@@ -122,7 +122,10 @@ async fn idle_connections_cannot_lock_out_health_and_are_closed_when_idle() {
     let (status, _) = server.get_text("/healthz").await;
     assert_eq!(status, StatusCode::OK);
     let (_, metrics) = server.get_text("/metrics").await;
-    assert!(metrics.contains("swoop_requests_denied_total"), "{metrics}");
+    assert!(
+        metrics.contains(r#"reason="connection_cap""#),
+        "evictions are counted: {metrics}"
+    );
     server.stop().await;
 }
 
@@ -261,6 +264,21 @@ async fn the_queue_and_the_watch_streams_are_capped() {
         .await
         .unwrap_err();
     assert_eq!(err.code(), Code::ResourceExhausted);
+    assert_eq!(
+        err.metadata().get("swoop-reason").map(|v| v.to_str().unwrap()),
+        Some("watch_streams_full")
+    );
+    // The service's own refusals are counted with the guards', by transport.
+    let (_, metrics) = server.get_text("/metrics").await;
+    for (transport, reason) in [
+        ("http", "queue_full"),
+        ("grpc", "queue_full"),
+        ("http", "watch_streams_full"),
+        ("grpc", "watch_streams_full"),
+    ] {
+        let series = format!(r#"swoop_requests_denied_total{{transport="{transport}",reason="{reason}"}}"#);
+        assert!(metrics.contains(&series), "{series} missing: {metrics}");
+    }
     drop(open);
     // Closed streams give their places back.
     within(JOB_TIMEOUT, "a watch place to free up", async {

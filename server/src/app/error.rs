@@ -29,9 +29,10 @@ pub enum AppError {
     /// The request conflicts with the server's state (a replace while jobs run).
     #[error("{0}")]
     Conflict(String),
-    /// A bounded resource is full (the job queue, the watch streams); retry later.
-    #[error("{0}")]
-    Exhausted(String),
+    /// A bounded resource is full (the job queue, the watch streams: the
+    /// reason says which); retry later.
+    #[error("{1}")]
+    Exhausted(DeniedReason, String),
     /// Shed at once because the server is at its concurrency limit.
     #[error("{0}")]
     Overloaded(String),
@@ -65,7 +66,7 @@ impl AppError {
             AppError::Unavailable(_) | AppError::Overloaded(_) => "UNAVAILABLE",
             AppError::Unauthenticated(_) => "UNAUTHENTICATED",
             AppError::PermissionDenied(_) => "PERMISSION_DENIED",
-            AppError::TooLarge { .. } | AppError::Exhausted(_) => "RESOURCE_EXHAUSTED",
+            AppError::TooLarge { .. } | AppError::Exhausted(..) => "RESOURCE_EXHAUSTED",
             AppError::UnsupportedMediaType(_) => "UNSUPPORTED_MEDIA_TYPE",
             AppError::Conflict(_) => "FAILED_PRECONDITION",
             AppError::Timeout(_) => "DEADLINE_EXCEEDED",
@@ -83,6 +84,8 @@ impl AppError {
             AppError::TooLarge { .. } => DeniedReason::TooLarge,
             AppError::UnsupportedMediaType(_) => DeniedReason::UnsupportedMediaType,
             AppError::Timeout(_) => DeniedReason::Timeout,
+            AppError::Conflict(_) => DeniedReason::Conflict,
+            AppError::Exhausted(reason, _) => *reason,
             _ => return None,
         })
     }

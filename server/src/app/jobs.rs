@@ -3,6 +3,7 @@
 
 use super::input::{id, page, required, ListJobsInput, SubmitJobInput};
 use super::{App, AppError, AppResult};
+use crate::metrics::DeniedReason;
 use crate::model::{JobRecord, JobState, Page};
 use crate::store::JobListFilter;
 use futures::Stream;
@@ -19,10 +20,13 @@ impl App {
         // A bounded queue: past it, jobs would wait for hours or days.
         let queued = self.store.queued_job_count().await?;
         if queued >= self.limits.max_queued_jobs {
-            return Err(AppError::Exhausted(format!(
-                "the job queue is full ({queued} jobs waiting, at most {}); retry when some have run",
-                self.limits.max_queued_jobs
-            )));
+            return Err(AppError::Exhausted(
+                DeniedReason::QueueFull,
+                format!(
+                    "the job queue is full ({queued} jobs waiting, at most {}); retry when some have run",
+                    self.limits.max_queued_jobs
+                ),
+            ));
         }
         let job = self.store.create_job(&spec).await?;
         tracing::info!(job = job.id, ?spec, "job submitted");
@@ -83,10 +87,13 @@ impl App {
     ) -> AppResult<impl Stream<Item = AppResult<JobRecord>> + Send + 'static> {
         let first = self.get_job(raw_id).await?;
         let permit = Arc::clone(&self.watch_streams).try_acquire_owned().map_err(|_| {
-            AppError::Exhausted(format!(
-                "too many open watch streams (at most {}); poll the job instead or retry later",
-                self.limits.max_watch_streams
-            ))
+            AppError::Exhausted(
+                DeniedReason::WatchStreamsFull,
+                format!(
+                    "too many open watch streams (at most {}); poll the job instead or retry later",
+                    self.limits.max_watch_streams
+                ),
+            )
         })?;
         let watch = Watch {
             _permit: permit,

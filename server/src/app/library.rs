@@ -24,6 +24,19 @@ fn next_token<T>(items: &[T], limit: u32, id_of: impl Fn(&T) -> i64) -> String {
     }
 }
 
+/// What an import stored.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ImportSummary {
+    /// Maneuvers stored (the file's, less its duplicates).
+    pub maneuvers: u64,
+    /// Primitives those maneuvers carry.
+    pub primitives: u64,
+    /// Maneuvers skipped: their state was already stored, or came earlier in the file.
+    pub duplicates: u64,
+    /// Per maneuver of the file, in file order: its id (a duplicate's is the id it duplicates).
+    pub maneuver_ids: Vec<i64>,
+}
+
 impl App {
     pub fn lookup(&self, req: &LookupInput) -> AppResult<LookupAnswer> {
         let state = input::required("state", req.state.as_ref())?.parse("state")?;
@@ -128,9 +141,9 @@ impl App {
         Ok(self.store.export().await?.to_json())
     }
 
-    /// Returns the ids given to the file's maneuvers (in file order) and how
-    /// many primitives they carry.
-    pub async fn import(&self, req: &ImportInput) -> AppResult<(Vec<i64>, u64)> {
+    /// Stores a library file's maneuvers; a state already stored is skipped
+    /// and reported, never doubled.
+    pub async fn import(&self, req: &ImportInput) -> AppResult<ImportSummary> {
         let library = req.library()?;
         let _writes = self.library_writes.lock().await;
         if req.replace {
@@ -146,19 +159,25 @@ impl App {
                 )));
             }
         }
-        let stored = self.store.import(&library, req.replace).await?;
-        let ids: Vec<i64> = stored.iter().map(|m| m.id).collect();
+        let imported = self.store.import(&library, req.replace).await?;
+        let summary = ImportSummary {
+            maneuvers: imported.stored.len() as u64,
+            primitives: imported.stored.iter().map(|m| m.actions.len() as u64).sum(),
+            duplicates: imported.duplicates.len() as u64,
+            maneuver_ids: imported.ids,
+        };
         if req.replace {
             self.index.replace_all(self.store.load_all().await?);
         } else {
-            self.index.insert(stored);
+            self.index.insert(imported.stored);
         }
         tracing::info!(
-            maneuvers = library.maneuvers.len(),
+            maneuvers = summary.maneuvers,
+            duplicates = summary.duplicates,
             replace = req.replace,
             "library imported"
         );
-        Ok((ids, library.primitive_count() as u64))
+        Ok(summary)
     }
 
     pub async fn report_outcome(&self, req: &ReportOutcomeInput) -> AppResult<PrimitiveRecord> {

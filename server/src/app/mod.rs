@@ -9,7 +9,7 @@ mod library;
 mod planner;
 
 pub use error::{AppError, AppResult};
-pub use library::LookupAnswer;
+pub use library::{ImportSummary, LookupAnswer};
 pub use planner::{world_course, PlanAnswer, PlannedTurnAnswer, TrajectoryPoint};
 
 use crate::auth::Authority;

@@ -4,7 +4,7 @@
 //! the requests being handled (or UNAVAILABLE at once), and its timeout
 //! (the server's, or the client's `grpc-timeout` if shorter).
 
-use super::error::status;
+use super::error::{status, REASON_KEY};
 use crate::app::{App, AppError};
 use crate::auth::policy::{grpc_access, grpc_mutates};
 use crate::auth::{Access, Transport};
@@ -116,7 +116,16 @@ where
             let ours = app.limits.timeout_of(&path);
             let timeout = client_timeout(&req).map_or(ours, |theirs| theirs.min(ours));
             match tokio::time::timeout(timeout, inner.oneshot(req)).await {
-                Ok(response) => response,
+                Ok(Ok(response)) => {
+                    // A refusal from the service itself (queue full, replace
+                    // while jobs run) is counted like the guard's own.
+                    let reason = response.headers().get(REASON_KEY).and_then(|v| v.to_str().ok());
+                    if let Some(reason) = reason.and_then(DeniedReason::parse) {
+                        app.metrics.observe_denied("grpc", reason);
+                    }
+                    Ok(response)
+                }
+                Ok(Err(never)) => match never {},
                 Err(_) => Ok(refuse(
                     &app,
                     AppError::Timeout(format!("{path} did not finish within {} s", timeout.as_secs_f64())),

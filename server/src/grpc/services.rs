@@ -103,11 +103,12 @@ impl pb::library_service_server::LibraryService for Api {
             library_json: r.library_json,
             replace: r.replace,
         };
-        let (ids, primitives) = self.app.import(&input).await.map_err(status)?;
+        let s = self.app.import(&input).await.map_err(status)?;
         Ok(Response::new(pb::ImportLibraryResponse {
-            maneuvers: ids.len() as u64,
-            primitives,
-            maneuver_ids: ids,
+            maneuvers: s.maneuvers,
+            primitives: s.primitives,
+            maneuver_ids: s.maneuver_ids,
+            duplicates: s.duplicates,
         }))
     }
 

@@ -51,6 +51,24 @@ pub enum DeniedReason {
 }
 
 impl DeniedReason {
+    pub const ALL: [DeniedReason; 10] = [
+        DeniedReason::Unauthenticated,
+        DeniedReason::Forbidden,
+        DeniedReason::Overloaded,
+        DeniedReason::TooLarge,
+        DeniedReason::UnsupportedMediaType,
+        DeniedReason::QueueFull,
+        DeniedReason::WatchStreamsFull,
+        DeniedReason::ConnectionCap,
+        DeniedReason::Timeout,
+        DeniedReason::Conflict,
+    ];
+
+    /// The reason a label value names.
+    pub fn parse(label: &str) -> Option<DeniedReason> {
+        DeniedReason::ALL.into_iter().find(|r| r.as_str() == label)
+    }
+
     /// The label value, snake_case.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -336,21 +354,11 @@ mod tests {
     #[test]
     fn denied_requests_count_by_transport_and_reason() {
         use DeniedReason::*;
-        let all = [
-            Unauthenticated,
-            Forbidden,
-            Overloaded,
-            TooLarge,
-            UnsupportedMediaType,
-            QueueFull,
-            WatchStreamsFull,
-            ConnectionCap,
-            Timeout,
-            Conflict,
-        ];
+        let all = DeniedReason::ALL;
         let m = Metrics::new();
         for reason in all {
             assert!(reason.as_str().bytes().all(|b| b.is_ascii_lowercase() || b == b'_'));
+            assert_eq!(DeniedReason::parse(reason.as_str()), Some(reason));
             m.observe_denied("http", reason);
         }
         m.observe_denied("http", Unauthenticated);

@@ -73,6 +73,8 @@ pub struct ConnHandle {
     conns: Arc<Connections>,
     id: u64,
     pub state: Arc<ConnState>,
+    /// Whether admitting this connection closed an idle one (the cap was reached).
+    pub evicted_another: bool,
 }
 
 impl Drop for ConnHandle {
@@ -113,7 +115,8 @@ impl Connections {
     /// none is idle, the new one is refused.
     pub fn admit(self: &Arc<Self>) -> Result<ConnHandle, Full> {
         let mut open = self.lock();
-        if open.len() >= self.cap {
+        let at_cap = open.len() >= self.cap;
+        if at_cap {
             let victim = open
                 .iter()
                 .filter(|(_, c)| c.in_flight.load(Ordering::Acquire) == 0)
@@ -137,6 +140,7 @@ impl Connections {
             conns: Arc::clone(self),
             id,
             state,
+            evicted_another: at_cap,
         })
     }
 }
@@ -152,8 +156,10 @@ mod tests {
         std::thread::sleep(Duration::from_millis(5));
         let b = conns.admit().unwrap();
         let _busy = RequestGuard::new(&b.state);
+        assert!(!a.evicted_another && !b.evicted_another);
         let c = conns.admit().unwrap();
         assert_eq!(conns.count(), 2, "a was evicted");
+        assert!(c.evicted_another);
         // a's eviction notice is stored even though nobody waited yet.
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_time()

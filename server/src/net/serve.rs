@@ -66,6 +66,9 @@ where
             accepted = listener.accept() => match accepted {
                 Ok((stream, _peer)) => match on.connections.admit() {
                     Ok(handle) => {
+                        if handle.evicted_another {
+                            on.metrics.observe_denied(on.transport, DeniedReason::ConnectionCap);
+                        }
                         tasks.spawn(connection(stream, handle, service.clone(), on.clone()));
                     }
                     Err(_) => {

@@ -33,17 +33,21 @@ impl IntoResponse for ApiError {
             AppError::TooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             AppError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             AppError::Conflict(_) => StatusCode::CONFLICT,
-            AppError::Exhausted(_) => StatusCode::TOO_MANY_REQUESTS,
+            AppError::Exhausted(..) => StatusCode::TOO_MANY_REQUESTS,
             AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         };
         // Shed or full: say when to come back. Unauthenticated: say how.
-        let retry_after = matches!(e, AppError::Overloaded(_) | AppError::Exhausted(_));
+        let retry_after = matches!(e, AppError::Overloaded(_) | AppError::Exhausted(..));
         let challenge = matches!(e, AppError::Unauthenticated(_));
         let mut body = json!({ "code": e.code(), "message": e.to_string() });
         if let Some(field) = e.field() {
             body["field"] = json!(field);
         }
         let mut response = (status, Json(json!({ "error": body }))).into_response();
+        // For the guard's denied-request counter.
+        if let Some(reason) = e.denied_reason() {
+            response.extensions_mut().insert(reason);
+        }
         if retry_after {
             response
                 .headers_mut()

@@ -8,6 +8,7 @@ use super::error::ApiError;
 use crate::app::{App, AppError};
 use crate::auth::policy::{rest_access, rest_mutates};
 use crate::auth::{Access, Transport};
+use crate::metrics::DeniedReason;
 use axum::extract::{MatchedPath, Request, State};
 use axum::http::{header, Method};
 use axum::middleware::Next;
@@ -55,7 +56,14 @@ pub async fn guard(State(app): State<Arc<App>>, matched: MatchedPath, req: Reque
     }
     let timeout = app.limits.timeout_of(&route);
     match tokio::time::timeout(timeout, next.run(req)).await {
-        Ok(response) => response,
+        Ok(response) => {
+            // A refusal from the handler or an extractor (queue full, a
+            // chunked body over the limit) is counted like the guard's own.
+            if let Some(reason) = response.extensions().get::<DeniedReason>() {
+                app.metrics.observe_denied("http", *reason);
+            }
+            response
+        }
         Err(_) => deny(
             &app,
             AppError::Timeout(format!("{what} did not finish within {} s", timeout.as_secs_f64())),

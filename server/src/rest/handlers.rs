@@ -404,11 +404,15 @@ pub struct ImportQuery {
 #[derive(Serialize, ToSchema)]
 #[schema(as = ImportLibraryResponse)]
 pub struct ImportAnswer {
-    /// Maneuvers stored.
+    /// Maneuvers stored (the file's, less its duplicates).
     pub maneuvers: u64,
     /// Primitives they carry.
     pub primitives: u64,
-    /// The ids given to the file's maneuvers, in file order.
+    /// Maneuvers not stored because their state (entry speed and shape) was
+    /// already in the library or came earlier in the file.
+    pub duplicates: u64,
+    /// Per maneuver of the file, in file order: its id; a duplicate's is the
+    /// id of the maneuver that holds its state.
     pub maneuver_ids: Vec<i64>,
 }
 
@@ -427,16 +431,17 @@ pub async fn import(
 ) -> ApiResult<Json<ImportAnswer>> {
     let library_json = String::from_utf8(body.to_vec())
         .map_err(|e| AppError::invalid("library_json", format!("the library file is not UTF-8: {e}")))?;
-    let (ids, primitives) = app
+    let s = app
         .import(&ImportInput {
             library_json,
             replace: q.replace,
         })
         .await?;
     Ok(Json(ImportAnswer {
-        maneuvers: ids.len() as u64,
-        primitives,
-        maneuver_ids: ids,
+        maneuvers: s.maneuvers,
+        primitives: s.primitives,
+        duplicates: s.duplicates,
+        maneuver_ids: s.maneuver_ids,
     }))
 }
 

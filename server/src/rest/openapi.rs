@@ -4,9 +4,9 @@
 //! are added from data: the one role table of [`crate::auth::policy`] and
 //! `shared_errors`. Tests check that every route is in it.
 
-use crate::auth::{policy, Access, Role};
 use super::handlers::{self as h, TAG_LIBRARY, TAG_OPS, TAG_PLANNING, TAG_TRAINING};
 use super::schema;
+use crate::auth::{policy, Access, Role};
 use std::sync::OnceLock;
 use utoipa::openapi::header::HeaderBuilder;
 use utoipa::openapi::path::{Operation, PathItem};

@@ -117,24 +117,55 @@ pub(super) async fn insert_maneuver(
     }))
 }
 
+/// What an import did with each of a file's maneuvers.
+#[derive(Debug, Default)]
+pub struct Imported {
+    /// The maneuvers written, with the ids they were given.
+    pub stored: Vec<IndexedManeuver>,
+    /// Per maneuver of the file, in file order: its id in the store (for a
+    /// duplicate, the id of the maneuver that already had its state).
+    pub ids: Vec<i64>,
+    /// Positions in the file of the maneuvers skipped because the store
+    /// (or an earlier maneuver of the file) already held the same state.
+    pub duplicates: Vec<usize>,
+}
+
 impl Store {
     /// Add a library file's maneuvers (after deleting every stored one, with
-    /// `replace`), in one transaction: all of it lands or none.
-    pub async fn import(&self, library: &Library, replace: bool) -> StoreResult<Vec<IndexedManeuver>> {
+    /// `replace`), in one transaction: all of it lands or none. A maneuver
+    /// whose state (entry speed and shape, exactly) is already stored is not
+    /// stored twice: the switch would see two copies of one state, and its
+    /// visits would count twice.
+    pub async fn import(&self, library: &Library, replace: bool) -> StoreResult<Imported> {
         let mut tx = self.write.begin().await?;
         if replace {
             sqlx::query("DELETE FROM primitives").execute(&mut *tx).await?;
             sqlx::query("DELETE FROM maneuver_space").execute(&mut *tx).await?;
             sqlx::query("DELETE FROM maneuvers").execute(&mut *tx).await?;
         }
-        let mut out = Vec::with_capacity(library.maneuvers.len());
-        for learned in &library.maneuvers {
+        let mut out = Imported {
+            stored: Vec::with_capacity(library.maneuvers.len()),
+            ids: Vec::with_capacity(library.maneuvers.len()),
+            duplicates: Vec::new(),
+        };
+        for (at, learned) in library.maneuvers.iter().enumerate() {
+            let existing: Option<i64> =
+                sqlx::query_scalar("SELECT id FROM maneuvers WHERE entry_speed_mps = ? AND shape_m = ? LIMIT 1")
+                    .bind(learned.state.entry_speed_mps)
+                    .bind(shape_to_text(&learned.state.shape_m))
+                    .fetch_optional(&mut *tx)
+                    .await?;
+            if let Some(id) = existing {
+                out.ids.push(id);
+                out.duplicates.push(at);
+                continue;
+            }
             let new = NewManeuver { learned, job: None };
-            out.push(
-                insert_maneuver(&mut tx, &new)
-                    .await?
-                    .expect("a maneuver without a job item always inserts"),
-            );
+            let stored = insert_maneuver(&mut tx, &new)
+                .await?
+                .expect("a maneuver without a job item always inserts");
+            out.ids.push(stored.id);
+            out.stored.push(stored);
         }
         tx.commit().await?;
         Ok(out)

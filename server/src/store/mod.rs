@@ -12,7 +12,7 @@ mod rows;
 pub mod time;
 
 pub use jobs::{ClaimedJob, ItemCommit, JobListFilter};
-pub use maneuvers::{ManeuverFilter, NewManeuver};
+pub use maneuvers::{Imported, ManeuverFilter, NewManeuver};
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 use std::str::FromStr;
@@ -101,3 +101,6 @@ impl Store {
         self.write.close().await;
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -23,9 +23,12 @@ struct ImportView {
     server: String,
     file: String,
     replace: bool,
+    /// Maneuvers stored (the file's, less duplicates).
     maneuvers: u64,
-    /// Primitives in the file (all imported).
-    primitives: usize,
+    /// Primitives stored with them.
+    primitives: u64,
+    /// Maneuvers skipped because the library already held their state.
+    duplicates: u64,
     maneuver_ids: Vec<i64>,
 }
 
@@ -60,7 +63,7 @@ pub async fn export(remote: &Remote, file: &Path, json: bool) -> Result<()> {
 pub async fn import(remote: &Remote, file: &Path, replace: bool, json: bool) -> Result<()> {
     let text = std::fs::read_to_string(file).with_context(|| format!("cannot read library {}", file.display()))?;
     // Checked here first, so a bad file gets the same message as everywhere else.
-    let library = Library::from_json(&text, &file.display().to_string())?;
+    Library::from_json(&text, &file.display().to_string())?;
     let answer = remote
         .library()
         .import_library(pb::ImportLibraryRequest {
@@ -75,7 +78,8 @@ pub async fn import(remote: &Remote, file: &Path, replace: bool, json: bool) -> 
         file: file.display().to_string(),
         replace,
         maneuvers: answer.maneuvers,
-        primitives: library.primitive_count(),
+        primitives: answer.primitives,
+        duplicates: answer.duplicates,
         maneuver_ids: answer.maneuver_ids,
     };
     if json {
@@ -86,8 +90,12 @@ pub async fn import(remote: &Remote, file: &Path, replace: bool, json: bool) -> 
         (Some(a), _) => format!(" (id {a})"),
         _ => String::new(),
     };
+    let duplicates = match view.duplicates {
+        0 => String::new(),
+        n => format!("; {n} maneuvers skipped, their states were already in the library"),
+    };
     emit(&format!(
-        "imported {} maneuvers{ids} with {} primitives from {} into {}{}\n",
+        "imported {} maneuvers{ids} with {} primitives from {} into {}{}{duplicates}\n",
         view.maneuvers,
         view.primitives,
         view.file,

@@ -1,0 +1,113 @@
+//! The store against a real SQLite file: the schema's migrations on a
+//! library written by an older server, ids never given twice, duplicates.
+
+use super::Store;
+use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
+use std::str::FromStr;
+use swoop_core::library::Library;
+
+/// A library file with `n` maneuvers of 2 actions each, told apart by entry speed.
+fn library(n: usize, first_speed_mps: f64) -> Library {
+    let p =
+        r#"{"duration_s": 0.6, "roll_rad": [0.1, -0.2, 0.3], "pitch_rad": [-0.4, 0.2], "yaw_rate_radps": [0.0, 1.5]}"#;
+    let maneuvers: Vec<String> = (0..n)
+        .map(|i| {
+            format!(
+                r#"{{"label": "m{i}", "state": {{"entry_speed_mps": {}, "shape_m": [[0, 0, 0], [0.5, 0, 0], [1, 0.2, 0], [1.2, 0.7, 0], [1.2, 1.2, 0.1]]}},
+                  "nominal_duration_s": 1.1, "actions": [{{"primitive": {p}, "q": 0.8, "visits": 3}}, {{"primitive": {p}, "q": -2.5, "visits": 1}}]}}"#,
+                first_speed_mps + i as f64
+            )
+        })
+        .collect();
+    let json = format!(
+        r#"{{"format": "swoop-library", "version": 1, "maneuvers": [{}]}}"#,
+        maneuvers.join(",")
+    );
+    Library::from_json(&json, "test").expect("a valid library")
+}
+
+fn url(dir: &tempfile::TempDir) -> String {
+    format!("sqlite://{}", dir.path().join("swoop.db").display())
+}
+
+#[tokio::test]
+async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reused() {
+    let dir = tempfile::tempdir().unwrap();
+    // A file as a server of the first schema left it: one maneuver, id 7.
+    {
+        let options = SqliteConnectOptions::from_str(&url(&dir))
+            .unwrap()
+            .create_if_missing(true)
+            // Off only to renumber the rows below.
+            .foreign_keys(false);
+        let pool = SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(options)
+            .await
+            .unwrap();
+        let mut first = sqlx::migrate!("../migrations");
+        first.migrations = first.migrations[..1].to_vec().into();
+        first.run(&pool).await.unwrap();
+        let old = Store {
+            read: pool.clone(),
+            write: pool.clone(),
+        };
+        old.import(&library(1, 2.0), false).await.unwrap();
+        sqlx::query("UPDATE primitives SET maneuver_id = 7")
+            .execute(&pool)
+            .await
+            .unwrap();
+        sqlx::query("UPDATE maneuvers SET id = 7").execute(&pool).await.unwrap();
+        sqlx::query("UPDATE maneuver_space SET id = 7")
+            .execute(&pool)
+            .await
+            .unwrap();
+        pool.close().await;
+    }
+    let store = Store::open(&url(&dir)).await.unwrap();
+    let m = store.get_maneuver(7).await.unwrap().expect("the old maneuver survives");
+    assert_eq!((m.label.as_str(), m.primitive_count), ("m0", 2));
+    let check: Vec<(String,)> = sqlx::query_as("PRAGMA foreign_key_check")
+        .fetch_all(&store.read)
+        .await
+        .unwrap();
+    assert!(check.is_empty(), "{check:?}");
+
+    // Replaced by an empty library, then filled again: the new ids are above
+    // every earlier one, for maneuvers and primitives alike.
+    let old_primitives: Vec<i64> = sqlx::query_scalar("SELECT id FROM primitives")
+        .fetch_all(&store.read)
+        .await
+        .unwrap();
+    store.import(&Library::default(), true).await.unwrap();
+    let again = store.import(&library(2, 2.0), false).await.unwrap();
+    assert!(again.ids.iter().all(|&id| id > 7), "{:?}", again.ids);
+    let max_old = old_primitives.iter().max().copied().unwrap();
+    for m in &again.stored {
+        assert!(m.actions.iter().all(|a| a.primitive_id > max_old));
+    }
+    store.close().await;
+}
+
+#[tokio::test]
+async fn an_import_skips_states_already_stored_and_says_which() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&url(&dir)).await.unwrap();
+    let first = store.import(&library(3, 1.0), false).await.unwrap();
+    assert_eq!((first.stored.len(), first.duplicates.len()), (3, 0));
+
+    // Speeds 2, 3 are stored already, 4 is new; the file repeats 4.
+    let mut next = library(3, 2.0);
+    next.maneuvers.push(next.maneuvers[2].clone());
+    let second = store.import(&next, false).await.unwrap();
+    assert_eq!(second.stored.len(), 1);
+    assert_eq!(second.duplicates, vec![0, 1, 3]);
+    let new_id = second.stored[0].id;
+    assert_eq!(second.ids, vec![first.ids[1], first.ids[2], new_id, new_id]);
+    assert_eq!(store.stats().await.unwrap().maneuvers, 4);
+
+    // With replace, only the file's own repeats are duplicates.
+    let replaced = store.import(&next, true).await.unwrap();
+    assert_eq!((replaced.stored.len(), replaced.duplicates.clone()), (3, vec![3]));
+    store.close().await;
+}
