@@ -203,6 +203,35 @@ pub enum LibraryCommand {
         #[arg(long)]
         replace: bool,
     },
+    /// Write a synthetic library FILE (no server needed): many states around the
+    /// catalog's and the courses' turns, random actions and Q. For measuring.
+    Synth(SynthArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// How many maneuvers.
+    #[arg(long, value_name = "N")]
+    pub maneuvers: usize,
+    /// The library file to write.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// clustered: thousands of states within a few ε of each of 32 turns;
+    /// catalog: loosely around every turn; uniform: evenly over the state bounds.
+    #[arg(long, default_value = "clustered", value_parser = parse_distribution)]
+    pub distribution: swoop_core::library::synth::Distribution,
+    /// Actions per maneuver (1-10); default: 1 to 10, mean about 2.5.
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u8).range(1..=10))]
+    pub actions_per_maneuver: Option<u8>,
+    /// Airframe for the turn families (TOML); default: the 250 mm FPV quad.
+    #[arg(long, value_name = "FILE")]
+    pub vehicle: Option<PathBuf>,
+}
+
+fn parse_distribution(s: &str) -> Result<swoop_core::library::synth::Distribution, String> {
+    swoop_core::library::synth::Distribution::parse(s)
 }
 
 #[derive(Debug, Args)]

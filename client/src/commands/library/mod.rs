@@ -4,6 +4,7 @@
 mod list;
 mod show;
 mod stats;
+mod synth;
 mod transfer;
 mod view;
 
@@ -12,6 +13,9 @@ use crate::remote::{self, Remote};
 use anyhow::Result;
 
 pub fn run(args: LibraryArgs) -> Result<()> {
+    if let LibraryCommand::Synth(synth) = &args.command {
+        return synth::run(synth, args.json);
+    }
     let runtime = remote::runtime()?;
     runtime.block_on(async {
         let remote = Remote::connect(&args.server).await?;
@@ -21,6 +25,7 @@ pub fn run(args: LibraryArgs) -> Result<()> {
             LibraryCommand::Show { id } => show::run(&remote, *id, args.json).await,
             LibraryCommand::Export { file } => transfer::export(&remote, file, args.json).await,
             LibraryCommand::Import { file, replace } => transfer::import(&remote, file, *replace, args.json).await,
+            LibraryCommand::Synth(_) => unreachable!("synth runs without a server"),
         }
     })
 }

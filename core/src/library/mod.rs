@@ -25,6 +25,11 @@ use crate::primitive::Primitive;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+mod writer;
+pub use writer::LibraryWriter;
+
+pub mod synth;
+
 pub const FORMAT: &str = "swoop-library";
 pub const VERSION: u32 = 1;
 
