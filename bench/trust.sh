@@ -6,14 +6,15 @@
 #
 #   cargo build --release -p swoop-server -p swoop-client && bash bench/trust.sh
 #
+# The library is 2,000 synthetic `catalog` maneuvers (`swoop library synth`).
 # Needs wrk, h2load (Debian: wrk, nghttp2-client), curl, python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=target/release/swoop-server
 CLI=target/release/swoop
 KEY=bench-operator-key-0123
-export SWOOP_KEY=$KEY LOOKUP_BODY=$PWD/bench/lookup.json
 WORK=$(mktemp -d -t swoop-trust-XXXXXX)
+export SWOOP_KEY=$KEY LOOKUP_BODY=$WORK/lookup.json
 PID=
 stop() { if [ -n "$PID" ]; then kill -TERM "$PID" 2>/dev/null || true; wait "$PID" 2>/dev/null || true; PID=; fi; }
 trap 'stop; rm -rf "$WORK"' EXIT
@@ -58,6 +59,7 @@ shape = [[0, 0, 0], [0.5, 0, 0], [1, 0.2, 0], [1.2, 0.7, 0], [1.2, 1.2, 0.1]]
 state = dbl(1, 2.5) + b''.join(ld(2, dbl(1, x) + dbl(2, y) + dbl(3, z)) for x, y, z in shape)
 msg = ld(1, state)
 open(sys.argv[1] + '/lookup.grpc', 'wb').write(b'\0' + struct.pack('>I', len(msg)) + msg)
+open(sys.argv[1] + '/lookup.json', 'w').write('{"state": {"entry_speed_mps": 2.5, "shape_m": %s}}' % shape)
 open(sys.argv[1] + '/big.json', 'w').write('{"state": {"entry_speed_mps": 1, "shape_m": [' + ','.join(['[0,0,0]'] * 1_300_000) + ']}}')
 PY
 
@@ -66,7 +68,7 @@ start --max-concurrent-requests 64 --max-connections 4096
 wrk -t2 -c2000 -d10s -s bench/lookup.lua "http://$HTTP/v1/lookup" | grep -v '^ *[0-9.]*%'
 echo "statuses: $(count /v1/lookup)"
 echo "after the burst: $(curl -s -o /dev/null -w '%{http_code} in %{time_total} s' \
-  -H "Authorization: Bearer $KEY" -H 'Content-Type: application/json' --data-binary @bench/lookup.json "http://$HTTP/v1/lookup")"
+  -H "Authorization: Bearer $KEY" -H 'Content-Type: application/json' --data-binary @"$LOOKUP_BODY" "http://$HTTP/v1/lookup")"
 
 echo "== gRPC burst: 1,000 streams (100 connections x 10) for 100,000 lookups, --max-concurrent-requests 64"
 h2load -n 100000 -c 100 -m 10 -t 2 -H 'content-type: application/grpc' -H 'te: trailers' \
@@ -76,11 +78,13 @@ echo "statuses: $(count /swoop.v1.LibraryService/Lookup)"
 
 echo "== a 10 MB lookup body, four at once"
 before=$(rss_kib)
+curls=()
 for i in 1 2 3 4; do
   curl -s -o /dev/null -w "%{http_code} in %{time_total} s\n" -H "Authorization: Bearer $KEY" \
     -H 'Content-Type: application/json' --data-binary @"$WORK/big.json" "http://$HTTP/v1/lookup" &
+  curls+=($!)
 done
-wait %1 %2 %3 %4 2>/dev/null || wait
+wait "${curls[@]}"
 echo "RSS $before KiB before, $(rss_kib) KiB after ($(stat -c %s "$WORK/big.json") bytes each)"
 
 echo "== /healthz and gRPC health behind 1,000 idle connections, --max-connections 200"

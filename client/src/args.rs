@@ -36,6 +36,8 @@ pub enum Command {
     /// Start a server in-process, train a course's turns on it over gRPC (default: the maze), and compare.
     #[cfg(feature = "demo")]
     Demo(DemoArgs),
+    /// Load a swoop server and measure it: `bench lookup`.
+    Bench(BenchArgs),
 }
 
 /// Help text of `--server` where a local `--library FILE` is the alternative.
@@ -285,6 +287,90 @@ pub struct DemoArgs {
     /// Print the comparison as JSON, with the server's addresses and the job.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub command: BenchCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Load the server's gRPC Lookup: open loop at a fixed rate, closed loop
+    /// at a concurrency, or one vehicle's sequential lookups; report latency
+    /// percentiles, achieved rate and errors by kind.
+    Lookup(BenchLookupArgs),
+}
+
+#[derive(Debug, Args)]
+#[command(
+    group(clap::ArgGroup::new("load").required(true).multiple(false).args(["rate", "concurrency", "sequential"])),
+    after_help = "Exactly one load: --rate R --duration S (open loop; latency counts from each request's \
+    intended send time, so a server falling behind shows as latency, not as a lower rate), \
+    --concurrency C --requests N (closed loop: saturation throughput), or --sequential N (one vehicle)."
+)]
+pub struct BenchLookupArgs {
+    /// The swoop server's gRPC URL.
+    #[arg(long, value_name = "URL", env = "SWOOP_SERVER", default_value = crate::remote::DEFAULT_SERVER)]
+    pub server: String,
+    /// Open loop: lookups per second, sent at evenly spaced intended times.
+    #[arg(long, value_name = "PER_S", requires = "duration", value_parser = parse_positive, allow_hyphen_values = true)]
+    pub rate: Option<f64>,
+    /// Open loop: how long to send for (s).
+    #[arg(long, value_name = "S", requires = "rate", value_parser = parse_positive, allow_hyphen_values = true)]
+    pub duration: Option<f64>,
+    /// Closed loop: workers, each sending its next lookup when the last is answered.
+    #[arg(long, value_name = "C", requires = "requests", value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub concurrency: Option<u32>,
+    /// Closed loop: lookups in all.
+    #[arg(long, value_name = "N", requires = "concurrency", value_parser = clap::value_parser!(u64).range(1..))]
+    pub requests: Option<u64>,
+    /// One vehicle: N lookups one after another over one connection.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub sequential: Option<u64>,
+    /// HTTP/2 connections the requests are spread over, round-robin (open and closed loop).
+    #[arg(long, value_name = "N", default_value_t = 4, conflicts_with = "sequential",
+          value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub connections: u32,
+    /// Open loop: lookups outstanding at most; a send time that finds this many
+    /// waiting counts as a `client_backlog` error instead of being delayed.
+    #[arg(long, value_name = "N", default_value_t = 10_000, requires = "rate",
+          value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub max_in_flight: u64,
+    /// Each lookup's gRPC deadline (ms); a later answer is a `deadline_exceeded` error.
+    #[arg(long, value_name = "MS", default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=3_600_000))]
+    pub deadline_ms: u64,
+    /// Look up the states of this library file's maneuvers, cycling through them
+    /// (default: synthetic states, see --distribution).
+    #[arg(long, value_name = "FILE")]
+    pub states: Option<PathBuf>,
+    /// Cycle through the states in a seeded random order instead of in order.
+    #[arg(long)]
+    pub shuffle: bool,
+    /// Synthetic states (without --states): clustered, catalog or uniform, drawn
+    /// as `library synth` draws them (same seed and distribution: the same states).
+    #[arg(long, default_value = "clustered", value_parser = parse_distribution, conflicts_with = "states")]
+    pub distribution: swoop_core::library::synth::Distribution,
+    /// Seed of the synthetic states and of --shuffle.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Next-best choices to ask for with each lookup (0-8).
+    #[arg(long, value_name = "K", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
+    pub alternatives: u32,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A positive finite number.
+pub fn parse_positive(text: &str) -> Result<f64, String> {
+    let v: f64 = text.trim().parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a positive number, got {text}"))
+    }
 }
 
 /// A finite number (negative allowed).

@@ -2,82 +2,10 @@
 //! test process through the server's library API (a temporary SQLite file,
 //! ephemeral ports) and reached over gRPC like any remote server.
 
-use std::process::{Command, Output};
-use swoop_server::server::{start, RunningServer, ServerConfig};
+mod support;
 
-struct TestServer {
-    url: String,
-    running: Option<RunningServer>,
-    runtime: tokio::runtime::Runtime,
-    _dir: tempfile::TempDir,
-}
-
-impl TestServer {
-    fn start() -> TestServer {
-        let dir = tempfile::tempdir().unwrap();
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .unwrap();
-        let running = runtime
-            .block_on(start(ServerConfig::local(format!(
-                "sqlite://{}",
-                dir.path().join("library.db").display()
-            ))))
-            .unwrap();
-        TestServer {
-            url: format!("http://{}", running.grpc_addr),
-            running: Some(running),
-            runtime,
-            _dir: dir,
-        }
-    }
-}
-
-impl Drop for TestServer {
-    fn drop(&mut self) {
-        if let Some(running) = self.running.take() {
-            let _ = self.runtime.block_on(running.shutdown());
-        }
-    }
-}
-
-fn swoop(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_swoop"))
-        .args(args)
-        .env_remove("SWOOP_SERVER")
-        .output()
-        .expect("run swoop")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn json(out: &Output) -> serde_json::Value {
-    assert!(out.status.success(), "failed: {}", stderr(out));
-    serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
-}
-
-/// A one-line error naming `needle`, a non-zero exit, no panic.
-fn assert_one_line_error(out: &Output, needle: &str) {
-    let err = stderr(out);
-    assert!(!out.status.success(), "succeeded, stderr: {err}");
-    assert!(err.contains(needle), "{needle:?} not in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    assert!(err.starts_with("swoop: error: "), "{err}");
-}
-
-/// A local port nothing listens on (bound, then freed).
-fn dead_url() -> String {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    let port = listener.local_addr().unwrap().port();
-    drop(listener);
-    format!("http://127.0.0.1:{port}")
-}
+use std::process::Command;
+use support::{assert_one_line_error, dead_url, json, stderr, swoop, TestServer};
 
 #[test]
 fn an_empty_server_has_stats_and_no_maneuvers() {

@@ -66,6 +66,9 @@ pub struct Args {
     /// Requests handled at once; the excess is refused with 503 / UNAVAILABLE (default 256).
     #[arg(long, env = "SWOOP_MAX_CONCURRENT_REQUESTS")]
     pub max_concurrent_requests: Option<usize>,
+    /// Seconds a request may wait for a worker thread before it is shed with 503 / UNAVAILABLE (default 0.1).
+    #[arg(long, env = "SWOOP_MAX_QUEUE_WAIT_S")]
+    pub max_queue_wait_s: Option<f64>,
     /// Seconds a request may take to its response headers (default 30; import/export: 600).
     #[arg(long, env = "SWOOP_REQUEST_TIMEOUT_S")]
     pub request_timeout_s: Option<f64>,
@@ -106,6 +109,7 @@ struct FileSettings {
     cors_origins: Option<Vec<String>>,
     max_connections: Option<usize>,
     max_concurrent_requests: Option<usize>,
+    max_queue_wait_s: Option<f64>,
     request_timeout_s: Option<f64>,
     idle_timeout_s: Option<f64>,
     header_read_timeout_s: Option<f64>,
@@ -195,6 +199,12 @@ impl Args {
                 defaults.max_concurrent_requests,
                 1,
                 100_000,
+            )?,
+            max_queue_wait: seconds(
+                "max_queue_wait_s",
+                self.max_queue_wait_s.or(file.max_queue_wait_s),
+                defaults.max_queue_wait,
+                (0.0, 60.0),
             )?,
             request_timeout: seconds(
                 "request_timeout_s",

@@ -57,6 +57,8 @@ pub struct Limits {
     pub max_connections: usize,
     /// Requests being handled at once over both transports; the excess is shed (503 / UNAVAILABLE).
     pub max_concurrent_requests: usize,
+    /// A request that waited longer than this for a thread is shed the same way.
+    pub max_queue_wait: Duration,
     /// A request (to its response headers) that takes longer is cut off.
     pub request_timeout: Duration,
     /// The same for library import and export, which move whole files.
@@ -84,6 +86,9 @@ impl Default for Limits {
             body: BodyLimits::default(),
             max_connections: 4096,
             max_concurrent_requests: 256,
+            // Far above any request's own wait on a healthy server; an
+            // admitted request has queued at most this long.
+            max_queue_wait: Duration::from_millis(100),
             request_timeout: Duration::from_secs(30),
             transfer_timeout: Duration::from_secs(600),
             idle_timeout: Duration::from_secs(120),

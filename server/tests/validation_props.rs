@@ -121,7 +121,8 @@ proptest! {
         let r = input::finite("reward", v);
         prop_assert!(names_field(&r, "reward") && r.is_ok() == v.is_finite());
         let r = input::vec3("start_m", p);
-        prop_assert!(names_field(&r, "start_m.") && r.is_ok() == p.iter().all(|c| c.is_finite()));
+        let in_bounds = p.iter().all(|c| c.is_finite() && c.abs() <= input::MAX_COORDINATE_M);
+        prop_assert!(names_field(&r, "start_m.") && r.is_ok() == in_bounds, "{r:?}");
     }
 
     #[test]

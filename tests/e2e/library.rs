@@ -668,7 +668,7 @@ async fn import_export_round_trip_over_grpc() {
     }
 
     // Importing again stores nothing twice: every maneuver is reported as a
-    // duplicate of the one holding its state. With replace, the file is all
+    // duplicate of the stored one. With replace, the file is all
     // the store holds, under new ids: an id is never given twice.
     let twice = library
         .import_library(pb::ImportLibraryRequest {

@@ -12,6 +12,40 @@ use tokio::io::AsyncReadExt;
 use tonic::Code;
 
 #[tokio::test]
+async fn a_chunked_import_over_the_limit_is_a_json_413() {
+    let dir = TestDir::new();
+    let options = Options {
+        args: ["--max-import-bytes", "4096"].map(String::from).to_vec(),
+        ..Options::default()
+    };
+    let mut server = Server::start_with(&dir, options).await;
+    // A small body: one chunk, well under the limit, lands; many chunks over it do not.
+    let chunks = |n: usize| -> Vec<Result<Vec<u8>, std::io::Error>> { (0..n).map(|_| Ok(vec![b' '; 1000])).collect() };
+    let resp = server
+        .http()
+        .post(server.url("/v1/library/import"))
+        .header("content-type", "application/json")
+        .body(reqwest::Body::wrap_stream(futures::stream::iter(chunks(8))))
+        .send()
+        .await
+        .expect("a small over-limit body is read to the end");
+    assert_eq!(resp.status(), StatusCode::PAYLOAD_TOO_LARGE);
+    assert!(resp
+        .headers()
+        .get("content-type")
+        .is_some_and(|t| t.to_str().unwrap().starts_with("application/json")));
+    let v: serde_json::Value = resp.json().await.unwrap();
+    assert_eq!(v["error"]["code"], "RESOURCE_EXHAUSTED", "{v}");
+    assert_eq!(v["error"]["field"], "body", "{v}");
+    let (_, metrics) = server.get_text("/metrics").await;
+    assert!(
+        metrics.contains(r#"swoop_requests_denied_total{transport="http",reason="too_large"}"#),
+        "{metrics}"
+    );
+    server.stop().await;
+}
+
+#[tokio::test]
 async fn an_oversized_body_is_413_before_it_is_parsed() {
     let dir = TestDir::new();
     let mut server = Server::start(&dir).await;
@@ -127,6 +161,49 @@ async fn idle_connections_cannot_lock_out_health_and_are_closed_when_idle() {
         "evictions are counted: {metrics}"
     );
     server.stop().await;
+}
+
+#[tokio::test]
+async fn a_request_that_waited_too_long_for_a_thread_is_shed() {
+    // With no wait allowed, every request that needs a key waited "too
+    // long" (it always waits a little): a deterministic check that the
+    // wait is measured from the connection and enforced on both transports.
+    // Health and metrics are never shed.
+    let dir = TestDir::new();
+    let options = Options {
+        args: ["--max-queue-wait-s", "0"].map(String::from).to_vec(),
+        ..Options::default()
+    };
+    let mut server = Server::start_with(&dir, options).await;
+    let (status, v) = server.get_json("/v1/stats").await;
+    assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE, "{v}");
+    assert!(v["error"]["message"].as_str().unwrap().contains("waited"), "{v}");
+    let err = server.library().get_stats(pb::GetStatsRequest {}).await.unwrap_err();
+    assert_eq!(err.code(), Code::Unavailable, "{err:?}");
+    assert_eq!(
+        err.metadata().get("swoop-reason").map(|v| v.to_str().unwrap()),
+        Some("overloaded")
+    );
+    let (status, _) = server.get_text("/healthz").await;
+    assert_eq!(status, StatusCode::OK);
+    server
+        .health()
+        .check(tonic_health::pb::HealthCheckRequest::default())
+        .await
+        .expect("gRPC health is never shed");
+    server.stop().await;
+
+    // The flag is checked.
+    let options = Options {
+        args: ["--max-queue-wait-s", "61"].map(String::from).to_vec(),
+        expect_exit: true,
+        ..Options::default()
+    };
+    let dir = TestDir::new();
+    let refused = Server::start_with(&dir, options).await;
+    let status = refused.exit_status().expect("a wait above a minute must be refused");
+    assert!(!status.success());
+    assert!(refused.stderr().contains("max_queue_wait_s"), "{}", refused.stderr());
 }
 
 #[tokio::test]

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+mod bench;
 mod compare;
 #[cfg(feature = "demo")]
 mod demo;
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Library(args) => library::run(args),
         #[cfg(feature = "demo")]
         Command::Demo(args) => demo::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }
 

@@ -165,10 +165,10 @@ impl<'a> Synth<'a> {
                 (format!("{} #{k}", f.label), state, f.nominal_duration_s)
             }
             Distribution::Uniform => {
-                let mut v =
-                    self.bounds
-                        .iter()
-                        .map(|&(lo, hi)| if hi > lo { self.rng.random_range(lo..=hi) } else { lo });
+                let mut v = self
+                    .bounds
+                    .iter()
+                    .map(|&(lo, hi)| if hi > lo { self.rng.random_range(lo..=hi) } else { lo });
                 let speed = v.next().expect("speed bound");
                 let mut shape = self.families[0].state.shape_m;
                 for p in shape.iter_mut() {

@@ -31,7 +31,7 @@ pub struct ImportSummary {
     pub maneuvers: u64,
     /// Primitives those maneuvers carry.
     pub primitives: u64,
-    /// Maneuvers skipped: their state was already stored, or came earlier in the file.
+    /// Maneuvers skipped: the library already held them (same label and state).
     pub duplicates: u64,
     /// Per maneuver of the file, in file order: its id (a duplicate's is the id it duplicates).
     pub maneuver_ids: Vec<i64>,

@@ -91,8 +91,21 @@ impl App {
     }
 
     /// A place among the requests being handled, or `Overloaded` at once:
-    /// shedding instead of queueing keeps the admitted requests' latency bounded.
-    pub fn admit(&self) -> AppResult<tokio::sync::OwnedSemaphorePermit> {
+    /// shedding instead of queueing keeps the admitted requests' latency
+    /// bounded. Two tests: the request did not wait longer than
+    /// `max_queue_wait` since it `arrived` (the server's threads are all
+    /// busy: the queue is the runtime's, unseen by a count), and fewer than
+    /// `max_concurrent_requests` are being handled (handlers that await).
+    pub fn admit(&self, arrived: Option<std::time::Instant>) -> AppResult<tokio::sync::OwnedSemaphorePermit> {
+        if let Some(waited) = arrived.map(|t| t.elapsed()) {
+            if waited > self.limits.max_queue_wait {
+                return Err(AppError::Overloaded(format!(
+                    "the server is saturated: this request waited {} ms for a thread (at most {} ms); retry shortly",
+                    waited.as_millis(),
+                    self.limits.max_queue_wait.as_millis()
+                )));
+            }
+        }
         Arc::clone(&self.admission).try_acquire_owned().map_err(|_| {
             AppError::Overloaded(format!(
                 "the server is at its limit of {} requests in flight; retry shortly",

@@ -9,6 +9,7 @@ use crate::app::{App, AppError};
 use crate::auth::policy::{grpc_access, grpc_mutates};
 use crate::auth::{Access, Transport};
 use crate::metrics::DeniedReason;
+use crate::net::Arrived;
 use bytes::Bytes;
 use http::{Request, Response};
 use http_body::{Body as HttpBody, Frame};
@@ -94,7 +95,7 @@ where
             };
             let _permit = match access {
                 Access::Open | Access::Metrics => None,
-                Access::Needs(_) => match app.admit() {
+                Access::Needs(_) => match app.admit(req.extensions().get::<Arrived>().map(|a| a.0)) {
                     Ok(p) => Some(p),
                     Err(e) => return Ok(refuse(&app, e)),
                 },

@@ -10,3 +10,4 @@ mod tracked;
 
 pub use connections::{ConnHandle, Connections, Full, RequestGuard};
 pub use serve::{serve, Listening};
+pub use tracked::Arrived;

@@ -1,6 +1,8 @@
 //! A connection's service: counts each request as in flight from its
 //! arrival until its response body ends (a watch stream stays in flight as
 //! long as it is open), which is what the idle timeout and eviction read.
+//! It also stamps each request with the time it arrived ([`Arrived`]), so
+//! the guards can tell how long it waited for a worker thread.
 
 use super::connections::{ConnState, RequestGuard};
 use bytes::Bytes;
@@ -12,7 +14,15 @@ use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
 use std::task::{Context, Poll};
+use std::time::Instant;
 use tower::ServiceExt;
+
+/// When the connection handed the request over (a request extension). The
+/// time from here to the guard is time spent waiting for a runtime thread:
+/// CPU-bound handlers never await, so a saturated server queues requests
+/// there, where a count of requests in flight cannot see them.
+#[derive(Debug, Clone, Copy)]
+pub struct Arrived(pub Instant);
 
 pub struct Tracked<S> {
     pub inner: S,
@@ -60,7 +70,8 @@ where
     type Error = Infallible;
     type Future = Pin<Box<dyn Future<Output = Result<Self::Response, Infallible>> + Send>>;
 
-    fn call(&self, req: Request<Incoming>) -> Self::Future {
+    fn call(&self, mut req: Request<Incoming>) -> Self::Future {
+        req.extensions_mut().insert(Arrived(Instant::now()));
         let guard = RequestGuard::new(&self.conn);
         let svc = self.inner.clone();
         Box::pin(async move {

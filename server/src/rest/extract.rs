@@ -14,17 +14,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
-        let bytes = axum::body::Bytes::from_request(req, state).await.map_err(|e| {
-            if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
-                // The guard's limit, hit by a body without `Content-Length`.
-                AppError::TooLarge {
-                    field: "body".into(),
-                    message: "the body is over this route's limit".into(),
-                }
-            } else {
-                AppError::invalid("body", format!("cannot read the request body: {e}"))
-            }
-        })?;
+        let RawBody(bytes) = RawBody::from_request(req, state).await?;
         let text = if bytes.is_empty() { &b"{}"[..] } else { &bytes[..] };
         let de = &mut serde_json::Deserializer::from_slice(text);
         serde_path_to_error::deserialize(de).map(Body).map_err(|e| {
@@ -43,6 +33,28 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
             };
             ApiError(AppError::invalid(field, message))
         })
+    }
+}
+
+/// The body's bytes, read whole; over the route's limit (a body without
+/// `Content-Length`, counted as it arrives) a JSON 413 like the guard's.
+pub struct RawBody(pub axum::body::Bytes);
+
+impl<S: Send + Sync> FromRequest<S> for RawBody {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+        let bytes = axum::body::Bytes::from_request(req, state).await.map_err(|e| {
+            if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+                AppError::TooLarge {
+                    field: "body".into(),
+                    message: "the body is over this route's limit".into(),
+                }
+            } else {
+                AppError::invalid("body", format!("cannot read the request body: {e}"))
+            }
+        })?;
+        Ok(RawBody(bytes))
     }
 }
 

@@ -9,6 +9,7 @@ use crate::app::{App, AppError};
 use crate::auth::policy::{rest_access, rest_mutates};
 use crate::auth::{Access, Transport};
 use crate::metrics::DeniedReason;
+use crate::net::Arrived;
 use axum::extract::{MatchedPath, Request, State};
 use axum::http::{header, Method};
 use axum::middleware::Next;
@@ -45,7 +46,7 @@ pub async fn guard(State(app): State<Arc<App>>, matched: MatchedPath, req: Reque
     // a live server even when it is busy.
     let _permit = match access {
         Access::Open | Access::Metrics => None,
-        Access::Needs(_) => match app.admit() {
+        Access::Needs(_) => match app.admit(req.extensions().get::<Arrived>().map(|a| a.0)) {
             Ok(p) => Some(p),
             Err(e) => return deny(&app, e),
         },

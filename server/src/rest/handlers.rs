@@ -2,7 +2,7 @@
 //! calls the same function gRPC calls, and answers with the record as JSON.
 
 use super::error::{ApiError, ApiResult};
-use super::extract::{Body, Query};
+use super::extract::{Body, Query, RawBody};
 use super::schema::{self, JobEvent, LibraryFile, LibraryFileInput};
 use crate::app::input::{
     BatchLookupInput, ImportInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput, PlanInput,
@@ -408,11 +408,11 @@ pub struct ImportAnswer {
     pub maneuvers: u64,
     /// Primitives they carry.
     pub primitives: u64,
-    /// Maneuvers not stored because their state (entry speed and shape) was
-    /// already in the library or came earlier in the file.
+    /// Maneuvers not stored because the library already held them (the
+    /// same label and, exactly, the same state); never with `replace`.
     pub duplicates: u64,
     /// Per maneuver of the file, in file order: its id; a duplicate's is the
-    /// id of the maneuver that holds its state.
+    /// id of the stored maneuver it duplicates.
     pub maneuver_ids: Vec<i64>,
 }
 
@@ -427,7 +427,7 @@ pub struct ImportAnswer {
 pub async fn import(
     State(app): AppState,
     Query(q): Query<ImportQuery>,
-    body: axum::body::Bytes,
+    RawBody(body): RawBody,
 ) -> ApiResult<Json<ImportAnswer>> {
     let library_json = String::from_utf8(body.to_vec())
         .map_err(|e| AppError::invalid("library_json", format!("the library file is not UTF-8: {e}")))?;

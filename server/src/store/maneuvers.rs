@@ -123,19 +123,23 @@ pub struct Imported {
     /// The maneuvers written, with the ids they were given.
     pub stored: Vec<IndexedManeuver>,
     /// Per maneuver of the file, in file order: its id in the store (for a
-    /// duplicate, the id of the maneuver that already had its state).
+    /// duplicate, the id of the stored maneuver it duplicates).
     pub ids: Vec<i64>,
     /// Positions in the file of the maneuvers skipped because the store
-    /// (or an earlier maneuver of the file) already held the same state.
+    /// already held them.
     pub duplicates: Vec<usize>,
 }
 
 impl Store {
     /// Add a library file's maneuvers (after deleting every stored one, with
-    /// `replace`), in one transaction: all of it lands or none. A maneuver
-    /// whose state (entry speed and shape, exactly) is already stored is not
-    /// stored twice: the switch would see two copies of one state, and its
-    /// visits would count twice.
+    /// `replace`), in one transaction: all of it lands or none.
+    ///
+    /// Without `replace`, a maneuver the store already held before this
+    /// import (the same label and, exactly, the same state) is skipped, so
+    /// importing a file twice changes nothing and the stored copy keeps the
+    /// Q values it has learned since. The file itself is stored as it is:
+    /// distinct turns of one course can share a state, and a library's own
+    /// repeats are its content.
     pub async fn import(&self, library: &Library, replace: bool) -> StoreResult<Imported> {
         let mut tx = self.write.begin().await?;
         if replace {
@@ -143,22 +147,31 @@ impl Store {
             sqlx::query("DELETE FROM maneuver_space").execute(&mut *tx).await?;
             sqlx::query("DELETE FROM maneuvers").execute(&mut *tx).await?;
         }
+        let held_before: i64 = sqlx::query_scalar("SELECT coalesce(max(id), 0) FROM maneuvers")
+            .fetch_one(&mut *tx)
+            .await?;
         let mut out = Imported {
             stored: Vec::with_capacity(library.maneuvers.len()),
             ids: Vec::with_capacity(library.maneuvers.len()),
             duplicates: Vec::new(),
         };
         for (at, learned) in library.maneuvers.iter().enumerate() {
-            let existing: Option<i64> =
-                sqlx::query_scalar("SELECT id FROM maneuvers WHERE entry_speed_mps = ? AND shape_m = ? LIMIT 1")
-                    .bind(learned.state.entry_speed_mps)
-                    .bind(shape_to_text(&learned.state.shape_m))
-                    .fetch_optional(&mut *tx)
-                    .await?;
-            if let Some(id) = existing {
-                out.ids.push(id);
-                out.duplicates.push(at);
-                continue;
+            if held_before > 0 {
+                let existing: Option<i64> = sqlx::query_scalar(
+                    "SELECT id FROM maneuvers WHERE entry_speed_mps = ? AND shape_m = ? AND label = ? AND id <= ? \
+                     ORDER BY id LIMIT 1",
+                )
+                .bind(learned.state.entry_speed_mps)
+                .bind(shape_to_text(&learned.state.shape_m))
+                .bind(&learned.label)
+                .bind(held_before)
+                .fetch_optional(&mut *tx)
+                .await?;
+                if let Some(id) = existing {
+                    out.ids.push(id);
+                    out.duplicates.push(at);
+                    continue;
+                }
             }
             let new = NewManeuver { learned, job: None };
             let stored = insert_maneuver(&mut tx, &new)

@@ -6,14 +6,15 @@ use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
 use std::str::FromStr;
 use swoop_core::library::Library;
 
-/// A library file with `n` maneuvers of 2 actions each, told apart by entry speed.
+/// A library file with `n` maneuvers of 2 actions each, told apart (and
+/// labelled) by entry speed.
 fn library(n: usize, first_speed_mps: f64) -> Library {
     let p =
         r#"{"duration_s": 0.6, "roll_rad": [0.1, -0.2, 0.3], "pitch_rad": [-0.4, 0.2], "yaw_rate_radps": [0.0, 1.5]}"#;
     let maneuvers: Vec<String> = (0..n)
         .map(|i| {
             format!(
-                r#"{{"label": "m{i}", "state": {{"entry_speed_mps": {}, "shape_m": [[0, 0, 0], [0.5, 0, 0], [1, 0.2, 0], [1.2, 0.7, 0], [1.2, 1.2, 0.1]]}},
+                r#"{{"label": "turn at {0}", "state": {{"entry_speed_mps": {0}, "shape_m": [[0, 0, 0], [0.5, 0, 0], [1, 0.2, 0], [1.2, 0.7, 0], [1.2, 1.2, 0.1]]}},
                   "nominal_duration_s": 1.1, "actions": [{{"primitive": {p}, "q": 0.8, "visits": 3}}, {{"primitive": {p}, "q": -2.5, "visits": 1}}]}}"#,
                 first_speed_mps + i as f64
             )
@@ -66,7 +67,7 @@ async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reu
     }
     let store = Store::open(&url(&dir)).await.unwrap();
     let m = store.get_maneuver(7).await.unwrap().expect("the old maneuver survives");
-    assert_eq!((m.label.as_str(), m.primitive_count), ("m0", 2));
+    assert_eq!((m.label.as_str(), m.primitive_count), ("turn at 2", 2));
     let check: Vec<(String,)> = sqlx::query_as("PRAGMA foreign_key_check")
         .fetch_all(&store.read)
         .await
@@ -96,18 +97,26 @@ async fn an_import_skips_states_already_stored_and_says_which() {
     let first = store.import(&library(3, 1.0), false).await.unwrap();
     assert_eq!((first.stored.len(), first.duplicates.len()), (3, 0));
 
-    // Speeds 2, 3 are stored already, 4 is new; the file repeats 4.
+    // Speeds 2, 3 are stored already, 4 is new; the file repeats 4 (a
+    // file's own repeats are its content, stored as they are).
     let mut next = library(3, 2.0);
     next.maneuvers.push(next.maneuvers[2].clone());
     let second = store.import(&next, false).await.unwrap();
-    assert_eq!(second.stored.len(), 1);
-    assert_eq!(second.duplicates, vec![0, 1, 3]);
-    let new_id = second.stored[0].id;
-    assert_eq!(second.ids, vec![first.ids[1], first.ids[2], new_id, new_id]);
-    assert_eq!(store.stats().await.unwrap().maneuvers, 4);
+    assert_eq!(second.stored.len(), 2);
+    assert_eq!(second.duplicates, vec![0, 1]);
+    let new_ids: Vec<i64> = second.stored.iter().map(|m| m.id).collect();
+    assert_eq!(second.ids, [&first.ids[1..], &new_ids[..]].concat());
+    assert_eq!(store.stats().await.unwrap().maneuvers, 5);
 
-    // With replace, only the file's own repeats are duplicates.
+    // The same state under another label is another maneuver (two turns of
+    // one course can share a state).
+    let mut relabelled = library(1, 1.0);
+    relabelled.maneuvers[0].label = "another turn".into();
+    let third = store.import(&relabelled, false).await.unwrap();
+    assert_eq!((third.stored.len(), third.duplicates.len()), (1, 0));
+
+    // With replace, the file is stored whole.
     let replaced = store.import(&next, true).await.unwrap();
-    assert_eq!((replaced.stored.len(), replaced.duplicates.clone()), (3, vec![3]));
+    assert_eq!((replaced.stored.len(), replaced.duplicates.len()), (4, 0));
     store.close().await;
 }

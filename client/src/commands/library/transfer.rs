@@ -92,7 +92,7 @@ pub async fn import(remote: &Remote, file: &Path, replace: bool, json: bool) -> 
     };
     let duplicates = match view.duplicates {
         0 => String::new(),
-        n => format!("; {n} maneuvers skipped, their states were already in the library"),
+        n => format!("; {n} maneuvers skipped, the library already held them"),
     };
     emit(&format!(
         "imported {} maneuvers{ids} with {} primitives from {} into {}{}{duplicates}\n",

@@ -1,0 +1,108 @@
+//! What the client's tests share: a real swoop server started in the test
+//! process (a temporary SQLite file, ephemeral ports, reached over gRPC like
+//! any remote server) and running the real `swoop` binary.
+
+#![allow(dead_code)] // each test file uses its own part
+
+use std::process::{Command, Output};
+use swoop_core::library::Library;
+use swoop_proto::v1 as pb;
+use swoop_proto::v1::library_service_client::LibraryServiceClient;
+use swoop_server::server::{start, RunningServer, ServerConfig};
+
+pub struct TestServer {
+    pub url: String,
+    running: Option<RunningServer>,
+    pub runtime: tokio::runtime::Runtime,
+    _dir: tempfile::TempDir,
+}
+
+impl TestServer {
+    pub fn start() -> TestServer {
+        let dir = tempfile::tempdir().unwrap();
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap();
+        let running = runtime
+            .block_on(start(ServerConfig::local(format!(
+                "sqlite://{}",
+                dir.path().join("library.db").display()
+            ))))
+            .unwrap();
+        TestServer {
+            url: format!("http://{}", running.grpc_addr),
+            running: Some(running),
+            runtime,
+            _dir: dir,
+        }
+    }
+
+    /// Adds `library` over gRPC; returns how many maneuvers it stored.
+    pub fn import(&self, library: &Library) -> u64 {
+        let url = self.url.clone();
+        let library_json = library.to_json();
+        self.runtime.block_on(async move {
+            let mut client = LibraryServiceClient::connect(url)
+                .await
+                .unwrap()
+                .max_encoding_message_size(64 << 20);
+            client
+                .import_library(pb::ImportLibraryRequest {
+                    library_json,
+                    replace: false,
+                })
+                .await
+                .unwrap()
+                .into_inner()
+                .maneuvers
+        })
+    }
+}
+
+impl Drop for TestServer {
+    fn drop(&mut self) {
+        if let Some(running) = self.running.take() {
+            let _ = self.runtime.block_on(running.shutdown());
+        }
+    }
+}
+
+/// The `swoop` binary with `args`, without the server or key from the environment.
+pub fn swoop(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_swoop"))
+        .args(args)
+        .env_remove("SWOOP_SERVER")
+        .env_remove("SWOOP_API_KEY")
+        .output()
+        .expect("run swoop")
+}
+
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+pub fn json(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "failed: {}", stderr(out));
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+/// A one-line error naming `needle`, a non-zero exit, no panic.
+pub fn assert_one_line_error(out: &Output, needle: &str) {
+    let err = stderr(out);
+    assert!(!out.status.success(), "succeeded, stderr: {err}");
+    assert!(err.contains(needle), "{needle:?} not in: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.starts_with("swoop: error: "), "{err}");
+}
+
+/// A local port nothing listens on (bound, then freed).
+pub fn dead_url() -> String {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    drop(listener);
+    format!("http://127.0.0.1:{port}")
+}
