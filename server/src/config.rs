@@ -15,7 +15,9 @@ use std::time::Duration;
 #[command(
     name = "swoop-server",
     version,
-    about = "The swoop planning service: gRPC and REST over a SQLite library"
+    about = "The swoop planning service: gRPC and REST over a SQLite library",
+    // A flag given twice takes its last value (wrappers prepend defaults).
+    args_override_self = true
 )]
 pub struct Args {
     /// SQLite database URL (created if missing).

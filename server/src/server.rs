@@ -49,7 +49,9 @@ pub struct ServerConfig {
 
 impl ServerConfig {
     /// A server on `database` with both listeners on ephemeral loopback
-    /// ports, no keys and the default limits (`swoop demo`, tests).
+    /// ports, no keys and the default limits but one (`swoop demo`, tests):
+    /// it shares its process and runtime with the caller's own work (the
+    /// demo flies vehicles beside it), so it sheds only past a 10 s lag.
     pub fn local(database: impl Into<String>) -> ServerConfig {
         ServerConfig {
             database: database.into(),
@@ -63,7 +65,10 @@ impl ServerConfig {
             insecure: false,
             tls: None,
             cors_origins: Vec::new(),
-            limits: Limits::default(),
+            limits: Limits {
+                max_queue_wait: Duration::from_secs(10),
+                ..Limits::default()
+            },
         }
     }
 }

@@ -184,6 +184,9 @@ impl Server {
             .arg(options.workers.to_string())
             .arg("--lease-s")
             .arg(options.lease_s.to_string())
+            // Tests run many servers at once on a few cores: shed on a
+            // lagging runtime only where a test asks (its own args win).
+            .args(["--max-queue-wait-s", "30"])
             .args(&options.args)
             .envs(options.env.iter().map(|(k, v)| (k, v)))
             .env("SWOOP_LOG", "info")

@@ -7,6 +7,7 @@ pub mod input;
 mod jobs;
 mod library;
 mod planner;
+mod saturation;
 
 pub use error::{AppError, AppResult};
 pub use library::{ImportSummary, LookupAnswer};
@@ -51,6 +52,8 @@ pub struct App {
     pub cpu_slots: Arc<Semaphore>,
     /// Voxels of plans in flight, in units of `PLAN_VOXELS_PER_PERMIT`.
     pub plan_voxels: Arc<Semaphore>,
+    /// How far behind the runtime runs (measured in the background).
+    pub saturation: Arc<saturation::Saturation>,
 }
 
 /// The granularity of `App::plan_voxels`.
@@ -66,7 +69,10 @@ impl App {
     pub async fn new(store: Store, metrics: Arc<Metrics>, authority: Authority, limits: Limits) -> AppResult<Arc<App>> {
         let all = store.load_all().await?;
         tracing::info!(maneuvers = all.len(), "state index loaded from the store");
+        let saturation = Arc::new(saturation::Saturation::default());
+        saturation.monitor();
         Ok(Arc::new(App {
+            saturation,
             store,
             index: StateIndex::from_maneuvers(all),
             library_writes: Mutex::new(()),
@@ -92,11 +98,20 @@ impl App {
 
     /// A place among the requests being handled, or `Overloaded` at once:
     /// shedding instead of queueing keeps the admitted requests' latency
-    /// bounded. Two tests: the request did not wait longer than
-    /// `max_queue_wait` since it `arrived` (the server's threads are all
-    /// busy: the queue is the runtime's, unseen by a count), and fewer than
+    /// bounded. Three tests: the runtime runs less than `max_queue_wait`
+    /// behind and the request did not wait longer since it `arrived` (the
+    /// server's threads are all busy: the queue is the runtime's or the
+    /// connection's, unseen by a count), and fewer than
     /// `max_concurrent_requests` are being handled (handlers that await).
     pub fn admit(&self, arrived: Option<std::time::Instant>) -> AppResult<tokio::sync::OwnedSemaphorePermit> {
+        let lag = self.saturation.lag();
+        if lag > self.limits.max_queue_wait {
+            return Err(AppError::Overloaded(format!(
+                "the server is saturated: its threads run {} ms behind (at most {} ms); retry shortly",
+                lag.as_millis(),
+                self.limits.max_queue_wait.as_millis()
+            )));
+        }
         if let Some(waited) = arrived.map(|t| t.elapsed()) {
             if waited > self.limits.max_queue_wait {
                 return Err(AppError::Overloaded(format!(
