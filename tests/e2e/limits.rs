@@ -165,9 +165,9 @@ async fn idle_connections_cannot_lock_out_health_and_are_closed_when_idle() {
 
 #[tokio::test]
 async fn a_request_that_waited_too_long_for_a_thread_is_shed() {
-    // With no wait allowed, every request that needs a key waited "too
-    // long" (it always waits a little): a deterministic check that the
-    // wait is measured from the connection and enforced on both transports.
+    // With no wait allowed, every request that needs a key is shed (it
+    // always waited a little, and the runtime always runs a little behind):
+    // a deterministic check that the budget is enforced on both transports.
     // Health and metrics are never shed.
     let dir = TestDir::new();
     let options = Options {
@@ -177,7 +177,7 @@ async fn a_request_that_waited_too_long_for_a_thread_is_shed() {
     let mut server = Server::start_with(&dir, options).await;
     let (status, v) = server.get_json("/v1/stats").await;
     assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE, "{v}");
-    assert!(v["error"]["message"].as_str().unwrap().contains("waited"), "{v}");
+    assert!(v["error"]["message"].as_str().unwrap().contains("saturated"), "{v}");
     let err = server.library().get_stats(pb::GetStatsRequest {}).await.unwrap_err();
     assert_eq!(err.code(), Code::Unavailable, "{err:?}");
     assert_eq!(
