@@ -68,7 +68,30 @@ impl<'c, 'a> Fold<'c, 'a> {
     }
 }
 
-impl Chosen<'_> {
+impl<'a> Chosen<'a> {
+    pub fn new(entry: &'a Entry, actions: Arc<Vec<IndexedAction>>, action: usize, distance: StateDistance) -> Self {
+        Self {
+            entry,
+            actions,
+            action,
+            distance,
+        }
+    }
+
+    pub fn q(&self) -> f64 {
+        self.actions[self.action].q
+    }
+
+    /// The fold's order as one comparison: higher Q, then smaller distance,
+    /// then earlier in core's scan (maneuver id, then action position) —
+    /// the action the fold would keep of the two. Holds for the values the
+    /// branch and bound sees (no NaN Q, finite distances).
+    pub fn beats(&self, other: &Chosen<'_>) -> bool {
+        let (q, oq) = (self.q(), other.q());
+        let (d, od) = (self.distance.dlambda_m, other.distance.dlambda_m);
+        q > oq || (q == oq && (d < od || (d == od && (self.entry.id, self.action) < (other.entry.id, other.action))))
+    }
+
     /// Identifies the chosen action for [`Fold::new`]'s `taken`.
     pub fn key(&self) -> (i64, usize) {
         (self.entry.id, self.action)

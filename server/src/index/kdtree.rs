@@ -14,6 +14,10 @@
 //!   bounds, while a caller-maintained best distance allows, for the nearest
 //!   state.
 //!
+//! It also exposes its shape (children, parents, each point's leaf) so that
+//! per-node data kept beside it — the best Q under each node (`qbound`) —
+//! can be searched and maintained by callers.
+//!
 //! Comparisons use `>` on purpose: a NaN limit (a NaN ε) prunes nothing,
 //! as in core's brute force, where a NaN ε rejects nothing.
 
@@ -101,6 +105,10 @@ pub(crate) struct KdTree {
     radii_m: Vec<f64>,
     /// `nodes[0]` is the root (when there are points).
     nodes: Vec<Node>,
+    /// Per node, its parent (`NO_CHILD` for the root).
+    parents: Vec<u32>,
+    /// Per tree position, the leaf holding it.
+    leaf_of: Vec<u32>,
 }
 
 impl KdTree {
@@ -121,16 +129,67 @@ impl KdTree {
         if !items.is_empty() {
             build_node(&mut items, 0, &mut nodes);
         }
+        let mut parents = vec![NO_CHILD; nodes.len()];
+        let mut leaf_of = vec![0; items.len()];
+        for (n, node) in nodes.iter().enumerate() {
+            if node.is_leaf() {
+                leaf_of[node.start as usize..node.end as usize].fill(n as u32);
+            } else {
+                for child in node.children {
+                    parents[child as usize] = n as u32;
+                }
+            }
+        }
         let tree = KdTree {
             points: items.iter().map(|i| i.point).collect(),
             radii_m: items.iter().map(|i| i.radius_m).collect(),
             nodes,
+            parents,
+            leaf_of,
         };
         (tree, items.iter().map(|i| i.input).collect())
     }
 
     pub fn len(&self) -> usize {
         self.points.len()
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// The node's two children, or `None` for a leaf.
+    pub fn children(&self, node: u32) -> Option<[u32; 2]> {
+        let n = &self.nodes[node as usize];
+        (!n.is_leaf()).then_some(n.children)
+    }
+
+    /// The tree positions under `node`.
+    pub fn positions(&self, node: u32) -> std::ops::Range<usize> {
+        let n = &self.nodes[node as usize];
+        n.start as usize..n.end as usize
+    }
+
+    pub fn parent(&self, node: u32) -> Option<u32> {
+        let p = self.parents[node as usize];
+        (p != NO_CHILD).then_some(p)
+    }
+
+    pub fn leaf_of(&self, position: usize) -> u32 {
+        self.leaf_of[position]
+    }
+
+    /// Whether some point of `node` may have |Δu| ≤ `max_du_mps` and bound ≤ `max_d_m`.
+    pub fn node_may_hold(&self, node: u32, u_mps: f64, max_du_mps: f64, bound: &impl LowerBound, max_d_m: f64) -> bool {
+        let n = &self.nodes[node as usize];
+        !(n.du_bound_mps(u_mps) > max_du_mps || n.bound(bound) > max_d_m)
+    }
+
+    /// Whether the point at `position` may have |Δu| ≤ `max_du_mps` and bound ≤ `max_d_m`
+    /// (the test [`KdTree::within`] applies).
+    pub fn point_may_be(&self, position: usize, u_mps: f64, max_du_mps: f64, bound: &impl LowerBound, max_d_m: f64) -> bool {
+        let p = &self.points[position];
+        !((u_mps - p[0]).abs() > max_du_mps || bound.of_point(&centroid_of(p), self.radii_m[position]) > max_d_m)
     }
 
     #[cfg(test)]
@@ -154,22 +213,17 @@ impl KdTree {
         }
         let mut stack = vec![0u32];
         while let Some(n) = stack.pop() {
-            let node = &self.nodes[n as usize];
-            if node.du_bound_mps(u_mps) > max_du_mps || node.bound(bound) > max_d_m {
+            if !self.node_may_hold(n, u_mps, max_du_mps, bound, max_d_m) {
                 continue;
             }
-            if !node.is_leaf() {
-                stack.extend_from_slice(&node.children);
+            if let Some(children) = self.children(n) {
+                stack.extend_from_slice(&children);
                 continue;
             }
-            for position in node.start as usize..node.end as usize {
-                let p = &self.points[position];
-                if (u_mps - p[0]).abs() > max_du_mps
-                    || bound.of_point(&centroid_of(p), self.radii_m[position]) > max_d_m
-                {
-                    continue;
+            for position in self.positions(n) {
+                if self.point_may_be(position, u_mps, max_du_mps, bound, max_d_m) {
+                    visit(position);
                 }
-                visit(position);
             }
         }
     }

@@ -11,6 +11,9 @@
 //!   new maneuvers plus the small segments it merges with.
 //! - Q values and visits sit in per-maneuver `ArcSwap` cells shared by every
 //!   snapshot, so `update_action` is a copy of one action list, not a rebuild.
+//! - The choice is a branch and bound on Q (`confident`, over per-node Q
+//!   bounds in `qbound`): ε-closeness is tested only where an action could
+//!   still win, so dense clusters of near states cost what sparse ones do.
 //! - Pruning is exact: the distance of the curves' sample centroids is a
 //!   lower bound of eq (16) (`centroid`), for any sample count from the same
 //!   trees (`transfer`); survivors pass an allocation-free recomputation of
@@ -19,9 +22,11 @@
 //!   states the bounds cannot handle (non-finite, huge) get core's loop.
 
 mod centroid;
+mod confident;
 mod decide;
 mod entry;
 mod kdtree;
+mod qbound;
 mod query;
 mod sampled;
 mod segment;
@@ -37,6 +42,7 @@ pub use types::{IndexedAction, IndexedManeuver, Lookup};
 use arc_swap::ArcSwap;
 use entry::unique_entries;
 use snapshot::Snapshot;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use swoop_core::library::Closure;
 use swoop_core::maneuver::ManeuverState;
@@ -49,6 +55,11 @@ pub struct StateIndex {
     current: ArcSwap<Snapshot>,
     /// Held by inserts and replacements only, so none is lost between load and swap.
     writer: Mutex<()>,
+    /// Held while Q bounds are refreshed and while a snapshot is swapped in,
+    /// so a Q update lands in the bounds of the snapshot that readers use.
+    bounds: Mutex<()>,
+    /// Counts Q updates, so an insert can tell one raced its build.
+    updates: AtomicU64,
 }
 
 impl StateIndex {
@@ -65,12 +76,24 @@ impl StateIndex {
         Self {
             current: ArcSwap::from_pointee(snapshot),
             writer: Mutex::new(()),
+            bounds: Mutex::new(()),
+            updates: AtomicU64::new(0),
         }
     }
 
     fn write_lock(&self) -> MutexGuard<'_, ()> {
-        // The mutex guards no data, so a writer that panicked left nothing half-done.
-        self.writer.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+        lock(&self.writer)
+    }
+
+    /// Swaps `next` in; if a Q update ran while it was built from `before`,
+    /// its new segments' bounds are computed again (the update refreshed
+    /// only the snapshot it found).
+    fn swap_in(&self, next: Snapshot, updates_before: u64) {
+        let _bounds = lock(&self.bounds);
+        let before = self.current.swap(Arc::new(next));
+        if self.updates.load(Ordering::SeqCst) != updates_before {
+            self.current.load().recompute_q_of_new(&before);
+        }
     }
 
     /// Adds maneuvers (typically with ids larger than all present) while
@@ -81,28 +104,41 @@ impl StateIndex {
             return;
         }
         let _writer = self.write_lock();
+        let updates_before = self.updates.load(Ordering::SeqCst);
         let next = self.current.load().with_inserted(batch);
-        self.current.store(Arc::new(next));
+        self.swap_in(next, updates_before);
     }
 
     /// Sets one action's Q and visits; false if the maneuver or the action is unknown.
     ///
-    /// Takes no lock: entries are shared by every snapshot, so an update
-    /// lands in the current one even while an insert is rebuilding segments.
-    /// (An update racing `replace_all`, or an insert that replaces its
-    /// maneuver, is ordered before it and so overwritten, as it would be in the store.)
+    /// Readers never wait: entries are shared by every snapshot, so the new
+    /// action list lands in the current one even while an insert is
+    /// rebuilding segments; then the Q bounds above it are refreshed under a
+    /// lock only updates and swaps take. (An update racing `replace_all`, or
+    /// an insert that replaces its maneuver, is ordered before it and so
+    /// overwritten, as it would be in the store.)
     pub fn update_action(&self, maneuver_id: i64, primitive_id: i64, q: f64, visits: u64) -> bool {
-        let snapshot = self.current.load();
-        snapshot
+        let updated = self
+            .current
+            .load()
             .find(maneuver_id)
-            .is_some_and(|entry| entry.update_action(primitive_id, q, visits))
+            .is_some_and(|entry| entry.update_action(primitive_id, q, visits));
+        if updated {
+            self.updates.fetch_add(1, Ordering::SeqCst);
+            let _bounds = lock(&self.bounds);
+            if let Some((segment, index)) = self.current.load().locate(maneuver_id) {
+                segment.refresh_q(index);
+            }
+        }
+        updated
     }
 
     /// Replaces the whole library (e.g. after an import); built before the swap.
     pub fn replace_all(&self, ms: Vec<IndexedManeuver>) {
-        let next = Arc::new(Snapshot::of_entries(unique_entries(ms)));
+        let updates_before = self.updates.load(Ordering::SeqCst);
+        let next = Snapshot::of_entries(unique_entries(ms));
         let _writer = self.write_lock();
-        self.current.store(next);
+        self.swap_in(next, updates_before);
     }
 
     /// The switch's answer for `state` under `closure`, as core's `Library::decide` gives it.
@@ -128,6 +164,11 @@ impl StateIndex {
     fn segment_sizes(&self) -> Vec<usize> {
         self.current.load().segment_sizes()
     }
+}
+
+/// The mutexes guard no data, so a holder that panicked left nothing half-done.
+fn lock(m: &Mutex<()>) -> MutexGuard<'_, ()> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 impl Default for StateIndex {

@@ -13,8 +13,11 @@
 use super::centroid::{is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, Shape, TREE_SAMPLES};
 use super::entry::Entry;
 use super::kdtree::{KdTree, Point};
+use super::qbound::{Kind, QBounds};
 use super::query::{Found, Query};
+use super::transfer::ShapeBound;
 use std::sync::Arc;
+use swoop_core::maneuver::StateDistance;
 
 pub(crate) struct Segment {
     /// Over the regular entries: tree position i is `entries[i]`.
@@ -30,6 +33,14 @@ pub(crate) struct Segment {
     /// Largest |coordinate| of the regular entries' control points, for the slack.
     magnitude_m: f64,
     primitive_count: usize,
+    /// The best Q under each tree node, for the branch and bound.
+    q_bounds: QBounds,
+}
+
+/// What a lookup computes once per segment: its bounds of eq (16).
+pub(crate) struct Prepared {
+    bound: ShapeBound,
+    slack_m: f64,
 }
 
 impl Segment {
@@ -53,6 +64,7 @@ impl Segment {
         let mut by_id: Vec<(i64, u32)> = entries.iter().zip(0..).map(|(e, i)| (e.id, i)).collect();
         by_id.sort_unstable();
         let primitive_count = entries.iter().map(|e| e.action_count).sum();
+        let q_bounds = QBounds::build(&tree, &entries);
         Segment {
             tree,
             entries,
@@ -60,6 +72,88 @@ impl Segment {
             by_id,
             magnitude_m,
             primitive_count,
+            q_bounds,
+        }
+    }
+
+    /// Tree positions hold regular entries only.
+    pub fn tree_len(&self) -> usize {
+        self.tree.len()
+    }
+
+    /// Regular entries with a NaN Q, which the branch and bound cannot order.
+    pub fn nan_q_count(&self) -> usize {
+        self.q_bounds.nan_points()
+    }
+
+    /// The entry with `id` and its index (its tree position, if regular).
+    pub fn locate(&self, id: i64) -> Option<(usize, &Arc<Entry>)> {
+        let k = self.by_id.binary_search_by_key(&id, |(i, _)| *i).ok()?;
+        let index = self.by_id[k].1 as usize;
+        Some((index, &self.entries[index]))
+    }
+
+    /// After the actions of the entry at `index` changed; callers serialise refreshes.
+    pub fn refresh_q(&self, index: usize) {
+        if index < self.tree.len() {
+            self.q_bounds.refresh(&self.tree, index, &self.entries[index]);
+        }
+    }
+
+    /// Every Q bound again from the entries' current actions.
+    pub fn recompute_q(&self) {
+        self.q_bounds.recompute(&self.tree, &self.entries);
+    }
+
+    pub fn prepare(&self, query: &Query) -> Prepared {
+        Prepared {
+            bound: query.shape_bound(self.magnitude_m),
+            slack_m: self.slack_m(query),
+        }
+    }
+
+    /// The best eligible Q under `node` (−∞ if none; no node when the tree is empty).
+    pub fn node_q(&self, node: u32, kind: Kind) -> f64 {
+        self.q_bounds.node(node, kind)
+    }
+
+    pub fn children(&self, node: u32) -> Option<[u32; 2]> {
+        self.tree.children(node)
+    }
+
+    /// Whether `node` may hold an ε-close state.
+    pub fn may_be_close(&self, query: &Query, prepared: &Prepared, node: u32) -> bool {
+        let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
+        self.tree
+            .node_may_hold(node, query.u_mps(), eps_u, &prepared.bound, eps_l)
+    }
+
+    /// Calls `offer` with every ε-close entry of the leaf `node` whose best
+    /// eligible Q passes `wanted` (asked before any distance is computed).
+    pub fn close_in_leaf<'a>(
+        &'a self,
+        query: &Query,
+        prepared: &Prepared,
+        node: u32,
+        kind: Kind,
+        wanted: impl Fn(f64) -> bool,
+        mut offer: impl FnMut(&'a Entry, StateDistance),
+    ) {
+        let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
+        for position in self.tree.positions(node) {
+            if !wanted(self.q_bounds.point(position, kind))
+                || !self
+                    .tree
+                    .point_may_be(position, query.u_mps(), eps_u, &prepared.bound, eps_l)
+                || query.approx_dlambda_m(&self.shapes[position]) - prepared.slack_m > eps_l
+            {
+                continue;
+            }
+            let entry = &self.entries[position];
+            let distance = query.distance(entry);
+            if query.is_close(&distance) {
+                offer(entry, distance);
+            }
         }
     }
 

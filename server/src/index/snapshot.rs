@@ -9,6 +9,7 @@
 //! so O(log n) times over its life — never on a Q update.
 
 use super::centroid::is_regular;
+use super::confident::best_close;
 use super::decide::{choose, not_confident};
 use super::entry::Entry;
 use super::query::{Found, Query};
@@ -65,6 +66,23 @@ impl Snapshot {
         self.segments.iter().find_map(|s| s.find(id))
     }
 
+    /// The segment holding `id` and the entry's index in it.
+    pub fn locate(&self, id: i64) -> Option<(&Segment, usize)> {
+        self.segments
+            .iter()
+            .find_map(|s| s.locate(id).map(|(index, _)| (&**s, index)))
+    }
+
+    /// Recomputes the Q bounds of the segments not shared with `before`
+    /// (built from entries whose actions may have changed since).
+    pub fn recompute_q_of_new(&self, before: &Snapshot) {
+        for s in &self.segments {
+            if !before.segments.iter().any(|b| Arc::ptr_eq(b, s)) {
+                s.recompute_q();
+            }
+        }
+    }
+
     /// This snapshot plus `batch` (ids unique within it). A batch that
     /// repeats a stored id replaces that maneuver, which rebuilds the whole
     /// index once (the store never does this in normal operation).
@@ -105,6 +123,19 @@ impl Snapshot {
             return self.brute_force(state, closure, alternatives);
         }
         let query = Query::new(state, closure);
+        if self.irregular_count == 0 && self.segments.iter().all(|s| s.nan_q_count() == 0) {
+            let mut chosen = best_close(&self.segments, &query, alternatives + 1).into_iter();
+            return match chosen.next() {
+                Some(first) => {
+                    let mut lookup = first.into_lookup();
+                    lookup.alternatives = chosen.map(|c| c.into_lookup()).collect();
+                    lookup
+                }
+                None => not_confident(self.nearest(&query)),
+            };
+        }
+        // Irregular states and NaN Q values have no place in the bounds'
+        // order: collect every ε-close state and fold as core does.
         let mut close = Vec::new();
         for segment in &self.segments {
             segment.collect_close(&query, &mut close);

@@ -4,4 +4,5 @@ mod concurrency;
 mod equivalence;
 mod gen;
 mod scale;
+mod synth;
 mod writes;

@@ -1,0 +1,139 @@
+//! The switch's choice by branch and bound on Q (eq 14): nodes of every
+//! segment's tree are visited best Q first, and a node is opened only while
+//! its best Q could still enter the answer and its box may hold an ε-close
+//! state. Distances are computed only for states whose own best Q could win,
+//! so the cost follows how many better-Q states lie *near* the ε-ball, not
+//! how many states lie inside it.
+//!
+//! The answer is the top `1 + alternatives` actions in the fold's order
+//! ([`Chosen::beats`]), which is what core's repeated pick gives.
+
+use super::decide::Chosen;
+use super::entry::Entry;
+use super::qbound::{eligible, Kind};
+use super::query::Query;
+use super::segment::Segment;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+use std::sync::Arc;
+use swoop_core::maneuver::StateDistance;
+
+/// The best `limit` actions seen so far, best first.
+struct Best<'a> {
+    limit: usize,
+    chosen: Vec<Chosen<'a>>,
+}
+
+impl<'a> Best<'a> {
+    /// The least Q that could still enter (−∞ until `limit` are chosen).
+    fn floor(&self) -> f64 {
+        match self.chosen.last() {
+            Some(last) if self.chosen.len() >= self.limit => last.q(),
+            _ => f64::NEG_INFINITY,
+        }
+    }
+
+    /// Whether an action with Q up to `q` could still enter.
+    fn wants(&self, q: f64) -> bool {
+        wanted(q, self.floor())
+    }
+
+    fn offer(&mut self, entry: &'a Entry, distance: StateDistance, kind: Kind) {
+        let actions = entry.actions.load_full();
+        for (j, a) in actions.iter().enumerate() {
+            if !eligible(a, entry.nominal_duration_s, kind) || !self.wants(a.q) {
+                continue;
+            }
+            let c = Chosen::new(entry, Arc::clone(&actions), j, distance);
+            let at = self.chosen.iter().position(|b| c.beats(b)).unwrap_or(self.chosen.len());
+            if at < self.limit {
+                self.chosen.insert(at, c);
+                self.chosen.truncate(self.limit);
+            }
+        }
+    }
+}
+
+/// Whether Q up to `q` passes `floor`; −∞ (nothing eligible) and non-positive bounds never do.
+fn wanted(q: f64, floor: f64) -> bool {
+    q > 0.0 && q >= floor
+}
+
+/// A node waiting to be opened, highest Q bound first.
+struct Pending {
+    q: f64,
+    segment: u32,
+    node: u32,
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Pending {}
+
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Pending {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.q
+            .total_cmp(&other.q)
+            .then_with(|| other.segment.cmp(&self.segment))
+            .then_with(|| other.node.cmp(&self.node))
+    }
+}
+
+/// The best `limit` ε-close eligible actions of the segments' trees, best first.
+pub(crate) fn best_close<'a>(segments: &'a [Arc<Segment>], query: &Query, limit: usize) -> Vec<Chosen<'a>> {
+    let kind = Kind::of(query.closure);
+    let mut best = Best {
+        limit,
+        chosen: Vec::with_capacity(limit + 1),
+    };
+    let prepared: Vec<_> = segments.iter().map(|s| s.prepare(query)).collect();
+    let mut heap = BinaryHeap::new();
+    let push = |heap: &mut BinaryHeap<Pending>, best: &Best, segment: usize, node: u32| {
+        let s = &segments[segment];
+        let q = s.node_q(node, kind);
+        if best.wants(q) && s.may_be_close(query, &prepared[segment], node) {
+            heap.push(Pending {
+                q,
+                segment: segment as u32,
+                node,
+            });
+        }
+    };
+    for (i, s) in segments.iter().enumerate() {
+        if s.tree_len() > 0 {
+            push(&mut heap, &best, i, 0);
+        }
+    }
+    while let Some(Pending { q, segment, node }) = heap.pop() {
+        if !best.wants(q) {
+            // The heap's largest bound cannot enter: neither can any other.
+            break;
+        }
+        let s = &segments[segment as usize];
+        match s.children(node) {
+            Some(children) => {
+                for child in children {
+                    push(&mut heap, &best, segment as usize, child);
+                }
+            }
+            None => {
+                // The floor only rises during the leaf, so the one read here
+                // prunes a little less than it could, never too much.
+                let floor = best.floor();
+                let p = &prepared[segment as usize];
+                s.close_in_leaf(query, p, node, kind, |q| wanted(q, floor), |e, d| best.offer(e, d, kind));
+            }
+        }
+    }
+    best.chosen
+}
