@@ -358,9 +358,24 @@ pub struct BenchLookupArgs {
     /// Next-best choices to ask for with each lookup (0-8).
     #[arg(long, value_name = "K", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=8))]
     pub alternatives: u32,
+    /// Move each state by up to R times the default closure's ε (speed and
+    /// inner shape points, seeded by --seed), as vehicles meeting a stored
+    /// turn ask; 0 looks up the states as they are.
+    #[arg(long, value_name = "R", default_value_t = 0.0, value_parser = parse_reach)]
+    pub reach_eps: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// A reach in ε: finite, 0 to 1,000.
+fn parse_reach(text: &str) -> Result<f64, String> {
+    let v: f64 = text.trim().parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if v.is_finite() && (0.0..=1000.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("must be a number from 0 to 1000, got {text}"))
+    }
 }
 
 /// A positive finite number.

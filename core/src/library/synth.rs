@@ -220,6 +220,30 @@ impl Iterator for Synth<'_> {
     }
 }
 
+/// `n` lookup states the way vehicles ask: one of `stored` with its speed
+/// and inner points moved by up to ±`reach_eps` times the closure's ε, or
+/// (one in five, or always when `stored` is empty) one of `fresh`. Seeded.
+pub fn vehicle_queries(
+    stored: &[&ManeuverState],
+    fresh: &[&ManeuverState],
+    n: usize,
+    reach_eps: f64,
+    closure: &Closure,
+    seed: u64,
+) -> Vec<ManeuverState> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (du, dl) = (reach_eps * closure.epsilon_u_mps, reach_eps * closure.epsilon_lambda_m);
+    (0..n)
+        .map_while(|_| {
+            if stored.is_empty() || (!fresh.is_empty() && rng.random_bool(0.2)) {
+                return (!fresh.is_empty()).then(|| fresh[rng.random_range(0..fresh.len())].clone());
+            }
+            let base = stored[rng.random_range(0..stored.len())];
+            Some(jitter(&mut rng, base, du, dl, dl))
+        })
+        .collect()
+}
+
 /// `state` with its speed moved by up to ±`du`, its inner control points by
 /// up to ±`dl` per coordinate and its last point by up to ±`dend`. The first
 /// point is the canonical frame's origin and stays.

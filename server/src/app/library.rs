@@ -38,7 +38,7 @@ pub struct ImportSummary {
 }
 
 impl App {
-    pub fn lookup(&self, req: &LookupInput) -> AppResult<LookupAnswer> {
+    pub async fn lookup(&self, req: &LookupInput) -> AppResult<LookupAnswer> {
         let state = input::required("state", req.state.as_ref())?.parse("state")?;
         let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
         let alternatives = req.alternatives.unwrap_or(0);
@@ -48,7 +48,9 @@ impl App {
                 format!("at most {MAX_ALTERNATIVES} per lookup, got {alternatives}"),
             ));
         }
-        let answer = self.index.lookup_ranked(&state, &closure, alternatives as usize);
+        let mut answer = [self.index.lookup_ranked(&state, &closure, alternatives as usize)];
+        self.fill_details(&mut answer).await?;
+        let [answer] = answer;
         self.metrics
             .observe_lookups(answer.confident as u64, (!answer.confident) as u64);
         Ok(answer)
@@ -74,9 +76,10 @@ impl App {
             .map(|(i, s)| s.parse(&format!("states[{i}]")))
             .collect::<AppResult<Vec<_>>>()?;
         let app = Arc::clone(self);
-        let answers: Vec<LookupAnswer> = self
+        let mut answers: Vec<LookupAnswer> = self
             .on_cpu(move || states.iter().map(|s| app.index.lookup(s, &closure)).collect())
             .await?;
+        self.fill_details(&mut answers).await?;
         let confident = answers.iter().filter(|a| a.confident).count() as u64;
         self.metrics
             .observe_lookups(confident, answers.len() as u64 - confident);

@@ -2,6 +2,7 @@
 //! (`grpc`, `rest`) only translate requests into the `input` types and the
 //! answers and errors back.
 
+mod details;
 pub mod error;
 pub mod input;
 mod jobs;
@@ -54,6 +55,8 @@ pub struct App {
     pub plan_voxels: Arc<Semaphore>,
     /// How far behind the runtime runs (measured in the background).
     pub saturation: Arc<saturation::Saturation>,
+    /// Labels and primitives answers name (the index holds neither).
+    pub details: details::Details,
 }
 
 /// The granularity of `App::plan_voxels`.
@@ -89,6 +92,7 @@ impl App {
             )),
             plan_voxels: Arc::new(Semaphore::new(plan_budget_permits(&limits) as usize)),
             limits: Arc::new(limits),
+            details: details::Details::default(),
         }))
     }
 

@@ -245,7 +245,7 @@ impl App {
                 }
             })
             .collect();
-        let turns = mission
+        let mut turns: Vec<PlannedTurnAnswer> = mission
             .turns
             .iter()
             .map(|t| {
@@ -262,6 +262,12 @@ impl App {
                 }
             })
             .collect();
+        let mut decisions: Vec<_> = turns.iter_mut().filter_map(|t| t.decision.take()).collect();
+        self.fill_details(&mut decisions).await?;
+        let mut decisions = decisions.into_iter();
+        for t in turns.iter_mut().filter(|t| t.state.is_some()) {
+            t.decision = decisions.next();
+        }
         Ok(PlanAnswer {
             speed_scale,
             duration_s,

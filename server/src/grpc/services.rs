@@ -29,7 +29,7 @@ impl pb::library_service_server::LibraryService for Api {
             closure: r.closure.as_ref().map(closure_in),
             alternatives: Some(r.alternatives),
         };
-        let a = self.app.lookup(&input).map_err(status)?;
+        let a = self.app.lookup(&input).await.map_err(status)?;
         Ok(Response::new(lookup_out(&a)))
     }
 

@@ -8,9 +8,8 @@
 //! The answer is the top `1 + alternatives` actions in the fold's order
 //! ([`Chosen::beats`]), which is what core's repeated pick gives.
 
-use super::decide::Chosen;
-use super::entry::Entry;
-use super::qbound::{eligible, Kind};
+use super::decide::{eligible_actions, Chosen};
+use super::qbound::Kind;
 use super::query::Query;
 use super::segment::Segment;
 use std::cmp::Ordering;
@@ -19,12 +18,12 @@ use std::sync::Arc;
 use swoop_core::maneuver::StateDistance;
 
 /// The best `limit` actions seen so far, best first.
-struct Best<'a> {
+struct Best {
     limit: usize,
-    chosen: Vec<Chosen<'a>>,
+    chosen: Vec<Chosen>,
 }
 
-impl<'a> Best<'a> {
+impl Best {
     /// The least Q that could still enter (−∞ until `limit` are chosen).
     fn floor(&self) -> f64 {
         match self.chosen.last() {
@@ -38,19 +37,18 @@ impl<'a> Best<'a> {
         wanted(q, self.floor())
     }
 
-    fn offer(&mut self, entry: &'a Entry, distance: StateDistance, kind: Kind) {
-        let actions = entry.actions.load_full();
-        for (j, a) in actions.iter().enumerate() {
-            if !eligible(a, entry.nominal_duration_s, kind) || !self.wants(a.q) {
-                continue;
+    /// Offers the eligible actions of `segment`'s entry `i`, ε-close at `distance`.
+    fn offer(&mut self, segment: &Segment, i: usize, distance: StateDistance, kind: Kind) {
+        eligible_actions(segment, i, distance, kind, |c| {
+            if !self.wants(c.q()) {
+                return;
             }
-            let c = Chosen::new(entry, Arc::clone(&actions), j, distance);
             let at = self.chosen.iter().position(|b| c.beats(b)).unwrap_or(self.chosen.len());
             if at < self.limit {
                 self.chosen.insert(at, c);
                 self.chosen.truncate(self.limit);
             }
-        }
+        });
     }
 }
 
@@ -90,7 +88,7 @@ impl Ord for Pending {
 }
 
 /// The best `limit` ε-close eligible actions of the segments' trees, best first.
-pub(crate) fn best_close<'a>(segments: &'a [Arc<Segment>], query: &Query, limit: usize) -> Vec<Chosen<'a>> {
+pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize) -> Vec<Chosen> {
     let kind = Kind::of(query.closure);
     let mut best = Best {
         limit,
@@ -131,7 +129,14 @@ pub(crate) fn best_close<'a>(segments: &'a [Arc<Segment>], query: &Query, limit:
                 // prunes a little less than it could, never too much.
                 let floor = best.floor();
                 let p = &prepared[segment as usize];
-                s.close_in_leaf(query, p, node, kind, |q| wanted(q, floor), |e, d| best.offer(e, d, kind));
+                s.close_in_leaf(
+                    query,
+                    p,
+                    node,
+                    kind,
+                    |q| wanted(q, floor),
+                    |i, d| best.offer(s, i, d, kind),
+                );
             }
         }
     }

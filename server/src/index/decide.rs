@@ -5,121 +5,139 @@
 //! The alternatives are the same fold again with the chosen actions left out,
 //! as core's `Library::decide_ranked` ranks them.
 
-use super::entry::Entry;
+use super::qbound::{eligible, Kind};
 use super::query::Found;
-use super::types::{IndexedAction, Lookup};
-use std::sync::Arc;
+use super::segment::Segment;
+use super::types::Lookup;
 use swoop_core::library::Closure;
 use swoop_core::maneuver::StateDistance;
 
-pub(crate) struct Fold<'c, 'a> {
-    closure: &'c Closure,
+pub(crate) struct Fold<'c> {
+    kind: Kind,
     /// (maneuver id, action position) of actions already chosen.
     taken: &'c [(i64, usize)],
-    best: Option<Chosen<'a>>,
+    best: Option<Chosen>,
 }
 
-/// The winning action, with the action list it was read from (so its Q,
-/// visits and primitive come from one consistent version).
-pub(crate) struct Chosen<'a> {
-    entry: &'a Entry,
-    actions: Arc<Vec<IndexedAction>>,
+/// A chosen action, with the Q and visits read together from the index.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Chosen {
+    maneuver_id: i64,
+    /// Position among the maneuver's actions.
     action: usize,
+    primitive_id: i64,
+    q: f64,
+    visits: u64,
     distance: StateDistance,
 }
 
-impl<'c, 'a> Fold<'c, 'a> {
-    pub fn new(closure: &'c Closure, taken: &'c [(i64, usize)]) -> Self {
+/// Calls `each(position, chosen)` for every action of `segment`'s entry `i`
+/// the switch may take under `kind`, at `distance`.
+pub(crate) fn eligible_actions(
+    segment: &Segment,
+    i: usize,
+    distance: StateDistance,
+    kind: Kind,
+    mut each: impl FnMut(Chosen),
+) {
+    let nominal_s = segment.nominal_duration_s(i);
+    for (j, a) in segment.actions(i).iter().enumerate() {
+        let (q, visits) = segment.read_action(i, a);
+        // NaN passes, as in core (`q <= 0` is false for it).
+        let pass = if q.is_nan() {
+            kind == Kind::Any || a.duration_s < nominal_s
+        } else {
+            eligible(q, a.duration_s, nominal_s, kind)
+        };
+        if pass {
+            each(Chosen {
+                maneuver_id: segment.id(i),
+                action: j,
+                primitive_id: a.primitive_id,
+                q,
+                visits,
+                distance,
+            });
+        }
+    }
+}
+
+impl<'c> Fold<'c> {
+    pub fn new(closure: &Closure, taken: &'c [(i64, usize)]) -> Self {
         Self {
-            closure,
+            kind: Kind::of(closure),
             taken,
             best: None,
         }
     }
 
     /// Offers the actions of one ε-close maneuver; call in ascending id order.
-    pub fn offer(&mut self, entry: &'a Entry, d: StateDistance) {
-        let actions = entry.actions.load_full();
-        for (j, a) in actions.iter().enumerate() {
-            let swift = !self.closure.require_speedup || a.primitive.duration_s < entry.nominal_duration_s;
-            if a.q <= 0.0 || !swift || self.taken.contains(&(entry.id, j)) {
-                continue;
+    pub fn offer(&mut self, segment: &Segment, i: usize, d: StateDistance) {
+        let (taken, best) = (self.taken, &mut self.best);
+        eligible_actions(segment, i, d, self.kind, |c| {
+            if taken.contains(&c.key()) {
+                return;
             }
-            let better = match &self.best {
+            let better = match best {
                 None => true,
-                Some(b) => {
-                    let bq = b.actions[b.action].q;
-                    a.q > bq || (a.q == bq && d.dlambda_m < b.distance.dlambda_m)
-                }
+                Some(b) => c.q > b.q || (c.q == b.q && d.dlambda_m < b.distance.dlambda_m),
             };
             if better {
-                self.best = Some(Chosen {
-                    entry,
-                    actions: Arc::clone(&actions),
-                    action: j,
-                    distance: d,
-                });
+                *best = Some(c);
             }
-        }
+        });
     }
 
-    pub fn finish(self) -> Option<Chosen<'a>> {
+    pub fn finish(self) -> Option<Chosen> {
         self.best
     }
 }
 
-impl<'a> Chosen<'a> {
-    pub fn new(entry: &'a Entry, actions: Arc<Vec<IndexedAction>>, action: usize, distance: StateDistance) -> Self {
-        Self {
-            entry,
-            actions,
-            action,
-            distance,
-        }
-    }
-
+impl Chosen {
     pub fn q(&self) -> f64 {
-        self.actions[self.action].q
+        self.q
     }
 
     /// The fold's order as one comparison: higher Q, then smaller distance,
     /// then earlier in core's scan (maneuver id, then action position) —
     /// the action the fold would keep of the two. Holds for the values the
     /// branch and bound sees (no NaN Q, finite distances).
-    pub fn beats(&self, other: &Chosen<'_>) -> bool {
-        let (q, oq) = (self.q(), other.q());
+    pub fn beats(&self, other: &Chosen) -> bool {
         let (d, od) = (self.distance.dlambda_m, other.distance.dlambda_m);
-        q > oq || (q == oq && (d < od || (d == od && (self.entry.id, self.action) < (other.entry.id, other.action))))
+        self.q > other.q || (self.q == other.q && (d < od || (d == od && self.key() < other.key())))
     }
 
     /// Identifies the chosen action for [`Fold::new`]'s `taken`.
     pub fn key(&self) -> (i64, usize) {
-        (self.entry.id, self.action)
+        (self.maneuver_id, self.action)
     }
 
+    /// The answer naming this action; the label and the primitive itself
+    /// are the application's to fill in from the store.
     pub fn into_lookup(self) -> Lookup {
-        let a = &self.actions[self.action];
         Lookup {
             confident: true,
-            maneuver_id: Some(self.entry.id),
-            maneuver_label: Some(self.entry.label.clone()),
+            maneuver_id: Some(self.maneuver_id),
             distance: Some(self.distance),
-            primitive_id: Some(a.primitive_id),
-            primitive: Some(a.primitive.clone()),
-            q: Some(a.q),
-            visits: Some(a.visits),
-            alternatives: Vec::new(),
+            primitive_id: Some(self.primitive_id),
+            q: Some(self.q),
+            visits: Some(self.visits),
+            ..Lookup::nothing()
         }
     }
 }
 
 /// The choice among `candidates` (ε-close, in id order), then up to
 /// `alternatives` next-best choices among what is left; `None` when nothing qualifies.
-pub(crate) fn choose(candidates: &[(&Entry, StateDistance)], closure: &Closure, alternatives: usize) -> Option<Lookup> {
+pub(crate) fn choose(
+    candidates: &[(&Segment, usize, StateDistance)],
+    closure: &Closure,
+    alternatives: usize,
+) -> Option<Lookup> {
     let pick = |taken: &[(i64, usize)]| {
         let mut fold = Fold::new(closure, taken);
-        for &(entry, d) in candidates {
-            fold.offer(entry, d);
+        for &(segment, i, d) in candidates {
+            fold.offer(segment, i, d);
         }
         fold.finish()
     };
@@ -137,10 +155,9 @@ pub(crate) fn choose(candidates: &[(&Entry, StateDistance)], closure: &Closure, 
 }
 
 /// Not confident: the nearest maneuver (if any) and its distance, no action.
-pub(crate) fn not_confident(nearest: Option<Found<'_>>) -> Lookup {
+pub(crate) fn not_confident(nearest: Option<Found>) -> Lookup {
     Lookup {
-        maneuver_id: nearest.map(|n| n.entry.id),
-        maneuver_label: nearest.map(|n| n.entry.label.clone()),
+        maneuver_id: nearest.map(|n| n.id),
         distance: nearest.map(|n| n.distance),
         ..Lookup::nothing()
     }

@@ -154,6 +154,11 @@ impl KdTree {
         self.points.len()
     }
 
+    /// The entry speed of the point at `position`, exactly as given to `build`.
+    pub fn u_mps(&self, position: usize) -> f64 {
+        self.points[position][0]
+    }
+
     pub fn node_count(&self) -> usize {
         self.nodes.len()
     }
@@ -187,7 +192,14 @@ impl KdTree {
 
     /// Whether the point at `position` may have |Δu| ≤ `max_du_mps` and bound ≤ `max_d_m`
     /// (the test [`KdTree::within`] applies).
-    pub fn point_may_be(&self, position: usize, u_mps: f64, max_du_mps: f64, bound: &impl LowerBound, max_d_m: f64) -> bool {
+    pub fn point_may_be(
+        &self,
+        position: usize,
+        u_mps: f64,
+        max_du_mps: f64,
+        bound: &impl LowerBound,
+        max_d_m: f64,
+    ) -> bool {
         let p = &self.points[position];
         !((u_mps - p[0]).abs() > max_du_mps || bound.of_point(&centroid_of(p), self.radii_m[position]) > max_d_m)
     }

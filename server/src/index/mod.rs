@@ -9,8 +9,11 @@
 //! - A snapshot is O(log n) immutable segments, LSM-style, each with its own
 //!   k-d tree over (entry speed, shape centroid): an insert indexes only the
 //!   new maneuvers plus the small segments it merges with.
-//! - Q values and visits sit in per-maneuver `ArcSwap` cells shared by every
-//!   snapshot, so `update_action` is a copy of one action list, not a rebuild.
+//! - It holds only what a lookup reads, in per-segment columns (`entry`):
+//!   states, nominal durations, and per action its id, duration, Q and
+//!   visits. Labels and primitives stay in the store; answers name them by id.
+//! - Q values and visits are written in place under per-maneuver sequence
+//!   locks, so `update_action` is a store of two numbers, not a rebuild.
 //! - The choice is a branch and bound on Q (`confident`, over per-node Q
 //!   bounds in `qbound`): ε-closeness is tested only where an action could
 //!   still win, so dense clusters of near states cost what sparse ones do.
@@ -31,18 +34,19 @@ mod query;
 mod sampled;
 mod segment;
 mod snapshot;
+mod synthetic;
 mod transfer;
 mod types;
 
 #[cfg(test)]
 mod tests;
 
+pub use synthetic::synthetic;
 pub use types::{IndexedAction, IndexedManeuver, Lookup};
 
 use arc_swap::ArcSwap;
-use entry::unique_entries;
+use entry::unique;
 use snapshot::Snapshot;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use swoop_core::library::Closure;
 use swoop_core::maneuver::ManeuverState;
@@ -51,15 +55,23 @@ use swoop_core::maneuver::ManeuverState;
 ///
 /// Maneuver ids are unique in the index: inserting a maneuver with an id
 /// already present replaces it, and within one batch the later one wins.
+/// Answers carry ids, Q and visits; the maneuver's label and the primitive
+/// itself are not held here (see [`Lookup`]).
 pub struct StateIndex {
     current: ArcSwap<Snapshot>,
     /// Held by inserts and replacements only, so none is lost between load and swap.
     writer: Mutex<()>,
-    /// Held while Q bounds are refreshed and while a snapshot is swapped in,
-    /// so a Q update lands in the bounds of the snapshot that readers use.
-    bounds: Mutex<()>,
-    /// Counts Q updates, so an insert can tell one raced its build.
-    updates: AtomicU64,
+    /// Held by every Q update and by the swap of an insert: updates made
+    /// while an insert copies the segments it merges are recorded and
+    /// applied again to the new snapshot, so none is lost.
+    updates: Mutex<UpdateLog>,
+}
+
+#[derive(Default)]
+struct UpdateLog {
+    recording: bool,
+    /// (maneuver id, primitive id, Q, visits), in the order they were made.
+    made: Vec<(i64, i64, f64, u64)>,
 }
 
 impl StateIndex {
@@ -69,76 +81,67 @@ impl StateIndex {
     }
 
     pub fn from_maneuvers(ms: Vec<IndexedManeuver>) -> Self {
-        Self::of(Snapshot::of_entries(unique_entries(ms)))
+        Self::of(Snapshot::of_maneuvers(&unique(ms)))
     }
 
     fn of(snapshot: Snapshot) -> Self {
         Self {
             current: ArcSwap::from_pointee(snapshot),
             writer: Mutex::new(()),
-            bounds: Mutex::new(()),
-            updates: AtomicU64::new(0),
+            updates: Mutex::new(UpdateLog::default()),
         }
     }
 
-    fn write_lock(&self) -> MutexGuard<'_, ()> {
-        lock(&self.writer)
-    }
-
-    /// Swaps `next` in; if a Q update ran while it was built from `before`,
-    /// its new segments' bounds are computed again (the update refreshed
-    /// only the snapshot it found).
-    fn swap_in(&self, next: Snapshot, updates_before: u64) {
-        let _bounds = lock(&self.bounds);
-        let before = self.current.swap(Arc::new(next));
-        if self.updates.load(Ordering::SeqCst) != updates_before {
-            self.current.load().recompute_q_of_new(&before);
-        }
+    fn update_log(&self) -> MutexGuard<'_, UpdateLog> {
+        // The log is only ever appended to or drained whole, so a holder
+        // that panicked left it usable.
+        self.updates.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
     /// Adds maneuvers (typically with ids larger than all present) while
     /// readers go on with the previous snapshot.
     pub fn insert(&self, ms: Vec<IndexedManeuver>) {
-        let batch = unique_entries(ms);
+        let batch = unique(ms);
         if batch.is_empty() {
             return;
         }
-        let _writer = self.write_lock();
-        let updates_before = self.updates.load(Ordering::SeqCst);
-        let next = self.current.load().with_inserted(batch);
-        self.swap_in(next, updates_before);
+        let _writer = lock(&self.writer);
+        {
+            let mut log = self.update_log();
+            log.recording = true;
+            log.made.clear();
+        }
+        let next = self.current.load().with_inserted(&batch);
+        let mut log = self.update_log();
+        for &(m, p, q, visits) in &log.made {
+            next.update(m, p, q, visits);
+        }
+        self.current.store(Arc::new(next));
+        log.recording = false;
+        log.made.clear();
     }
 
     /// Sets one action's Q and visits; false if the maneuver or the action is unknown.
     ///
-    /// Readers never wait: entries are shared by every snapshot, so the new
-    /// action list lands in the current one even while an insert is
-    /// rebuilding segments; then the Q bounds above it are refreshed under a
-    /// lock only updates and swaps take. (An update racing `replace_all`, or
-    /// an insert that replaces its maneuver, is ordered before it and so
-    /// overwritten, as it would be in the store.)
+    /// Readers never wait: Q and visits are written in place (under the
+    /// maneuver's sequence lock) and the Q bounds above it refreshed. (An
+    /// update racing `replace_all`, or an insert that replaces its maneuver,
+    /// is ordered before it and so overwritten, as it would be in the store.)
     pub fn update_action(&self, maneuver_id: i64, primitive_id: i64, q: f64, visits: u64) -> bool {
-        let updated = self
-            .current
-            .load()
-            .find(maneuver_id)
-            .is_some_and(|entry| entry.update_action(primitive_id, q, visits));
-        if updated {
-            self.updates.fetch_add(1, Ordering::SeqCst);
-            let _bounds = lock(&self.bounds);
-            if let Some((segment, index)) = self.current.load().locate(maneuver_id) {
-                segment.refresh_q(index);
-            }
+        let mut log = self.update_log();
+        let updated = self.current.load().update(maneuver_id, primitive_id, q, visits);
+        if updated && log.recording {
+            log.made.push((maneuver_id, primitive_id, q, visits));
         }
         updated
     }
 
     /// Replaces the whole library (e.g. after an import); built before the swap.
     pub fn replace_all(&self, ms: Vec<IndexedManeuver>) {
-        let updates_before = self.updates.load(Ordering::SeqCst);
-        let next = Snapshot::of_entries(unique_entries(ms));
-        let _writer = self.write_lock();
-        self.swap_in(next, updates_before);
+        let next = Arc::new(Snapshot::of_maneuvers(&unique(ms)));
+        let _writer = lock(&self.writer);
+        let _log = self.update_log();
+        self.current.store(next);
     }
 
     /// The switch's answer for `state` under `closure`, as core's `Library::decide` gives it.

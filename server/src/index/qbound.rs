@@ -13,11 +13,9 @@
 //! fold gives a NaN Q an order no bound can express, so the index answers
 //! such libraries by its exhaustive path.
 
-use super::entry::Entry;
+use super::entry::Action;
 use super::kdtree::KdTree;
-use super::types::IndexedAction;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::Arc;
 use swoop_core::library::Closure;
 
 /// Which actions a closure lets the switch take.
@@ -37,28 +35,25 @@ impl Kind {
     }
 }
 
-/// Whether the switch may take `a` under `kind` (core's test, NaN aside).
-pub(crate) fn eligible(a: &IndexedAction, nominal_duration_s: f64, kind: Kind) -> bool {
-    a.q > 0.0 && (kind == Kind::Any || a.primitive.duration_s < nominal_duration_s)
+/// Whether the switch may take an action of Q `q` and duration `duration_s`
+/// under `kind` (core's test, NaN aside).
+pub(crate) fn eligible(q: f64, duration_s: f64, nominal_duration_s: f64, kind: Kind) -> bool {
+    q > 0.0 && (kind == Kind::Any || duration_s < nominal_duration_s)
 }
 
 /// The best eligible Q of an action list per kind; NaN for both if any Q is NaN.
-pub(crate) fn best_q(actions: &[IndexedAction], nominal_duration_s: f64) -> [f64; 2] {
-    if actions.iter().any(|a| a.q.is_nan()) {
+pub(crate) fn best_q(actions: &[Action], nominal_duration_s: f64) -> [f64; 2] {
+    if actions.iter().any(|a| a.q().is_nan()) {
         return [f64::NAN; 2];
     }
     let best = |kind| {
         actions
             .iter()
-            .filter(|a| eligible(a, nominal_duration_s, kind))
-            .map(|a| a.q)
+            .filter(|a| eligible(a.q(), a.duration_s, nominal_duration_s, kind))
+            .map(|a| a.q())
             .fold(f64::NEG_INFINITY, f64::max)
     };
     [best(Kind::Any), best(Kind::Swift)]
-}
-
-fn entry_best_q(entry: &Entry) -> [f64; 2] {
-    best_q(&entry.actions.load(), entry.nominal_duration_s)
 }
 
 #[derive(Default)]
@@ -86,37 +81,35 @@ fn write(c: &[AtomicU64; 2], v: [f64; 2]) {
 }
 
 impl QBounds {
-    /// Bounds for `tree`, whose position i holds `entries[i]`.
-    pub fn build(tree: &KdTree, entries: &[Arc<Entry>]) -> QBounds {
-        let bounds = QBounds {
-            points: (0..tree.len()).map(|_| cell([f64::NEG_INFINITY; 2])).collect(),
-            nodes: (0..tree.node_count()).map(|_| cell([f64::NEG_INFINITY; 2])).collect(),
-            nan_points: AtomicUsize::new(0),
-        };
-        bounds.recompute(tree, entries);
-        bounds
-    }
-
-    /// Every bound again from the entries' current actions.
-    pub fn recompute(&self, tree: &KdTree, entries: &[Arc<Entry>]) {
+    /// Bounds for `tree`, with `best_q(position)` the best Q of each point.
+    pub fn build(tree: &KdTree, best_q: impl Fn(usize) -> [f64; 2]) -> QBounds {
         let mut nan = 0;
-        for (position, c) in self.points.iter().enumerate() {
-            let q = entry_best_q(&entries[position]);
-            nan += usize::from(q[0].is_nan());
-            write(c, q);
-        }
-        self.nan_points.store(nan, Ordering::Release);
+        let points = (0..tree.len())
+            .map(|position| {
+                let q = best_q(position);
+                nan += usize::from(q[0].is_nan());
+                cell(q)
+            })
+            .collect();
+        let bounds = QBounds {
+            points,
+            nodes: (0..tree.node_count()).map(|_| cell([f64::NEG_INFINITY; 2])).collect(),
+            nan_points: AtomicUsize::new(nan),
+        };
         // Children come after their parent in the node array, so a reverse
         // sweep sees every child before its parent.
         for node in (0..tree.node_count() as u32).rev() {
-            write(&self.nodes[node as usize], self.node_value(tree, node));
+            write(&bounds.nodes[node as usize], bounds.node_value(tree, node));
         }
+        bounds
     }
 
     /// The node's bound from its children (or, for a leaf, its points).
     fn node_value(&self, tree: &KdTree, node: u32) -> [f64; 2] {
         let max = |it: &mut dyn Iterator<Item = &[AtomicU64; 2]>| {
-            it.fold([f64::NEG_INFINITY; 2], |m, c| [m[0].max(read(c, Kind::Any)), m[1].max(read(c, Kind::Swift))])
+            it.fold([f64::NEG_INFINITY; 2], |m, c| {
+                [m[0].max(read(c, Kind::Any)), m[1].max(read(c, Kind::Swift))]
+            })
         };
         match tree.children(node) {
             Some(children) => max(&mut children.iter().map(|&c| &self.nodes[c as usize])),
@@ -124,12 +117,11 @@ impl QBounds {
         }
     }
 
-    /// After `entry` (at tree `position`) changed its actions: its point and
+    /// After the point at `position` changed its best Q to `q`: its cell and
     /// the nodes above it. Callers serialise refreshes.
-    pub fn refresh(&self, tree: &KdTree, position: usize, entry: &Entry) {
+    pub fn refresh(&self, tree: &KdTree, position: usize, q: [f64; 2]) {
         let c = &self.points[position];
         let was_nan = read(c, Kind::Any).is_nan();
-        let q = entry_best_q(entry);
         match (was_nan, q[0].is_nan()) {
             (false, true) => _ = self.nan_points.fetch_add(1, Ordering::AcqRel),
             (true, false) => _ = self.nan_points.fetch_sub(1, Ordering::AcqRel),

@@ -3,10 +3,9 @@
 //! closure's sample count, and what segments report back.
 
 use super::centroid::{magnitude_m, shape_of, CentroidWeights, Shape, TREE_SAMPLES};
-use super::entry::Entry;
 use super::sampled::SampleTable;
 use super::transfer::{ShapeBound, TreeBound};
-use std::sync::{Arc, LazyLock};
+use std::sync::LazyLock;
 use swoop_core::library::Closure;
 use swoop_core::maneuver::{ManeuverState, StateDistance};
 
@@ -86,8 +85,8 @@ impl<'s> Query<'s> {
     }
 
     /// Eqs (15)–(16) exactly as core's brute force calls them.
-    pub fn distance(&self, entry: &Entry) -> StateDistance {
-        self.state.distance(&entry.state, self.closure.samples)
+    pub fn distance(&self, stored: &ManeuverState) -> StateDistance {
+        self.state.distance(stored, self.closure.samples)
     }
 
     /// Core's ε-closure test, written the same way (so a NaN ε rejects nothing).
@@ -102,22 +101,22 @@ enum Table {
     None,
 }
 
-/// A stored maneuver with its distance to the query.
+/// A stored maneuver (by id) with its distance to the query.
 #[derive(Clone, Copy)]
-pub(crate) struct Found<'a> {
-    pub entry: &'a Arc<Entry>,
+pub(crate) struct Found {
+    pub id: i64,
     pub distance: StateDistance,
 }
 
-impl Found<'_> {
+impl Found {
     /// The nearest-state order of the fast path: smaller shape distance, then
     /// smaller id — the first of the minima in core's id-ordered scan.
-    pub fn is_nearer_than(&self, other: &Option<Found<'_>>) -> bool {
+    pub fn is_nearer_than(&self, other: &Option<Found>) -> bool {
         match other {
             None => true,
             Some(o) => {
                 self.distance.dlambda_m < o.distance.dlambda_m
-                    || (self.distance.dlambda_m == o.distance.dlambda_m && self.entry.id < o.entry.id)
+                    || (self.distance.dlambda_m == o.distance.dlambda_m && self.id < o.id)
             }
         }
     }

@@ -1,8 +1,13 @@
-//! An immutable run of stored maneuvers with its own k-d tree.
+//! An immutable run of stored maneuvers with its own k-d tree, as columns.
 //!
 //! Snapshots are made of segments so an insert builds a tree over the new
-//! maneuvers only; segments never change after being built (Q values live in
-//! the shared entries), so readers use them without any lock.
+//! maneuvers only; a segment's geometry never changes after it is built
+//! (Q and visits are written in place under per-maneuver sequence locks),
+//! so readers use it without any lock.
+//!
+//! Entry i of a segment: the regular entries (finite, not huge) come first,
+//! in tree order (entry i is tree position i), then the irregular ones,
+//! which only the exhaustive path answers.
 //!
 //! Every candidate passes three filters, cheapest first, each a lower bound
 //! of eq (16) that can only discard states it proves too far: the tree's
@@ -11,28 +16,31 @@
 //! distance any answer is decided on.
 
 use super::centroid::{is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, Shape, TREE_SAMPLES};
-use super::entry::Entry;
+use super::entry::{Action, SeqLock, Source};
 use super::kdtree::{KdTree, Point};
-use super::qbound::{Kind, QBounds};
+use super::qbound::{best_q, Kind, QBounds};
 use super::query::{Found, Query};
 use super::transfer::ShapeBound;
-use std::sync::Arc;
-use swoop_core::maneuver::StateDistance;
+use swoop_core::maneuver::{ManeuverState, StateDistance};
+use swoop_core::Vector3;
 
 pub(crate) struct Segment {
-    /// Over the regular entries: tree position i is `entries[i]`.
+    /// Over the regular entries: tree position i is entry i.
     tree: KdTree,
-    /// The regular entries in tree order, then the irregular ones (non-finite
-    /// or huge states, which only the brute-force path answers).
-    entries: Vec<Arc<Entry>>,
-    /// Control points of the regular entries in tree order, for the cheap
-    /// distance without a pointer chase to the entry.
+    /// Control points of the regular entries (their speed is the tree's).
     shapes: Vec<Shape>,
-    /// (id, index into `entries`), sorted by id.
-    by_id: Vec<(i64, u32)>,
+    ids: Vec<i64>,
+    nominal_duration_s: Vec<f64>,
+    /// Entry i's actions are `actions[first_action[i]..first_action[i + 1]]`.
+    first_action: Vec<u32>,
+    actions: Vec<Action>,
+    locks: Vec<SeqLock>,
+    /// Entry indices in ascending id order.
+    by_id: Vec<u32>,
+    /// States of the irregular entries, from entry `tree.len()` on.
+    irregular: Vec<ManeuverState>,
     /// Largest |coordinate| of the regular entries' control points, for the slack.
     magnitude_m: f64,
-    primitive_count: usize,
     /// The best Q under each tree node, for the branch and bound.
     q_bounds: QBounds,
 }
@@ -43,42 +51,143 @@ pub(crate) struct Prepared {
     slack_m: f64,
 }
 
+fn state_of(u_mps: f64, shape: &Shape) -> ManeuverState {
+    ManeuverState {
+        entry_speed_mps: u_mps,
+        shape_m: shape.map(|p| Vector3::new(p[0], p[1], p[2])),
+    }
+}
+
 impl Segment {
-    pub fn build(entries: Vec<Arc<Entry>>) -> Segment {
+    /// The segment over `sources` (ids unique).
+    pub fn build(sources: Vec<Source<'_>>) -> Segment {
         let weights = CentroidWeights::new(TREE_SAMPLES);
-        let (regular, irregular): (Vec<_>, Vec<_>) = entries.into_iter().partition(|e| is_regular(&e.state));
-        let points: Vec<(Point, f64)> = regular
-            .iter()
-            .map(|e| {
-                let shape = shape_of(&e.state);
-                let c = weights.centroid_m(&shape);
-                ([e.state.entry_speed_mps, c[0], c[1], c[2]], radius_m(&shape, &c))
-            })
-            .collect();
+        let mut regular = Vec::with_capacity(sources.len());
+        let mut irregular = Vec::new();
+        let mut points: Vec<(Point, f64)> = Vec::with_capacity(sources.len());
+        let mut shapes_in: Vec<Shape> = Vec::with_capacity(sources.len());
+        for source in sources {
+            let state = source.state();
+            if !is_regular(&state) {
+                irregular.push((source, state));
+                continue;
+            }
+            let shape = shape_of(&state);
+            let c = weights.centroid_m(&shape);
+            points.push(([state.entry_speed_mps, c[0], c[1], c[2]], radius_m(&shape, &c)));
+            shapes_in.push(shape);
+            regular.push(source);
+        }
         let (tree, order) = KdTree::build(points);
-        let mut entries: Vec<Arc<Entry>> = order.iter().map(|&i| Arc::clone(&regular[i as usize])).collect();
-        drop(regular);
-        let shapes: Vec<Shape> = entries.iter().map(|e| shape_of(&e.state)).collect();
-        let magnitude_m = shapes.iter().map(magnitude_m).fold(0.0, f64::max);
-        entries.extend(irregular);
-        let mut by_id: Vec<(i64, u32)> = entries.iter().zip(0..).map(|(e, i)| (e.id, i)).collect();
-        by_id.sort_unstable();
-        let primitive_count = entries.iter().map(|e| e.action_count).sum();
-        let q_bounds = QBounds::build(&tree, &entries);
-        Segment {
+        let n = regular.len() + irregular.len();
+        let mut segment = Segment {
             tree,
-            entries,
-            shapes,
-            by_id,
-            magnitude_m,
-            primitive_count,
-            q_bounds,
+            shapes: order.iter().map(|&i| shapes_in[i as usize]).collect(),
+            ids: Vec::with_capacity(n),
+            nominal_duration_s: Vec::with_capacity(n),
+            first_action: Vec::with_capacity(n + 1),
+            actions: Vec::new(),
+            locks: (0..n).map(|_| SeqLock::default()).collect(),
+            by_id: Vec::new(),
+            irregular: Vec::with_capacity(irregular.len()),
+            magnitude_m: 0.0,
+            q_bounds: QBounds::default(),
+        };
+        drop(shapes_in);
+        let ordered = order.iter().map(|&i| &regular[i as usize]);
+        for source in ordered.chain(irregular.iter().map(|(s, _)| s)) {
+            segment.ids.push(source.id());
+            segment.nominal_duration_s.push(source.nominal_duration_s());
+            segment.first_action.push(segment.actions.len() as u32);
+            source.push_actions(&mut segment.actions);
+        }
+        assert!(
+            segment.actions.len() < u32::MAX as usize,
+            "a segment holds fewer than 2³² actions"
+        );
+        segment.first_action.push(segment.actions.len() as u32);
+        segment.actions.shrink_to_fit();
+        segment.irregular = irregular.into_iter().map(|(_, state)| state).collect();
+        segment.magnitude_m = segment.shapes.iter().map(magnitude_m).fold(0.0, f64::max);
+        let mut by_id: Vec<u32> = (0..n as u32).collect();
+        by_id.sort_unstable_by_key(|&i| segment.ids[i as usize]);
+        segment.by_id = by_id;
+        segment.q_bounds = QBounds::build(&segment.tree, |i| segment.best_q(i));
+        segment
+    }
+
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Tree positions hold the regular entries, `0..tree_len()`.
+    pub fn tree_len(&self) -> usize {
+        self.tree.len()
+    }
+
+    pub fn irregular_count(&self) -> usize {
+        self.len() - self.tree.len()
+    }
+
+    pub fn primitive_count(&self) -> usize {
+        self.actions.len()
+    }
+
+    pub fn id(&self, i: usize) -> i64 {
+        self.ids[i]
+    }
+
+    pub fn state(&self, i: usize) -> ManeuverState {
+        match i.checked_sub(self.tree.len()) {
+            None => state_of(self.tree.u_mps(i), &self.shapes[i]),
+            Some(k) => self.irregular[k].clone(),
         }
     }
 
-    /// Tree positions hold regular entries only.
-    pub fn tree_len(&self) -> usize {
-        self.tree.len()
+    pub fn nominal_duration_s(&self, i: usize) -> f64 {
+        self.nominal_duration_s[i]
+    }
+
+    pub fn actions(&self, i: usize) -> &[Action] {
+        &self.actions[self.first_action[i] as usize..self.first_action[i + 1] as usize]
+    }
+
+    /// Q and visits of one of entry i's actions, read together.
+    pub fn read_action(&self, i: usize, action: &Action) -> (f64, u64) {
+        self.locks[i].read(action)
+    }
+
+    /// The entries outside the tree (non-finite or huge states).
+    pub fn irregular(&self) -> std::ops::Range<usize> {
+        self.tree.len()..self.len()
+    }
+
+    /// The entry with the smallest id.
+    pub fn first_by_id(&self) -> Option<usize> {
+        self.by_id.first().map(|&i| i as usize)
+    }
+
+    /// The entry with `id`.
+    pub fn locate(&self, id: i64) -> Option<usize> {
+        let k = self.by_id.binary_search_by_key(&id, |&i| self.ids[i as usize]).ok()?;
+        Some(self.by_id[k] as usize)
+    }
+
+    /// Sets Q and visits of entry i's (first) action `primitive_id` and the
+    /// bounds above it; false if it has no such action. Callers serialise writes.
+    pub fn update(&self, i: usize, primitive_id: i64, q: f64, visits: u64) -> bool {
+        let Some(action) = self.actions(i).iter().find(|a| a.primitive_id == primitive_id) else {
+            return false;
+        };
+        self.locks[i].write(action, q, visits);
+        if i < self.tree.len() {
+            self.q_bounds.refresh(&self.tree, i, self.best_q(i));
+        }
+        true
+    }
+
+    fn best_q(&self, i: usize) -> [f64; 2] {
+        best_q(self.actions(i), self.nominal_duration_s[i])
     }
 
     /// Regular entries with a NaN Q, which the branch and bound cannot order.
@@ -86,23 +195,9 @@ impl Segment {
         self.q_bounds.nan_points()
     }
 
-    /// The entry with `id` and its index (its tree position, if regular).
-    pub fn locate(&self, id: i64) -> Option<(usize, &Arc<Entry>)> {
-        let k = self.by_id.binary_search_by_key(&id, |(i, _)| *i).ok()?;
-        let index = self.by_id[k].1 as usize;
-        Some((index, &self.entries[index]))
-    }
-
-    /// After the actions of the entry at `index` changed; callers serialise refreshes.
-    pub fn refresh_q(&self, index: usize) {
-        if index < self.tree.len() {
-            self.q_bounds.refresh(&self.tree, index, &self.entries[index]);
-        }
-    }
-
-    /// Every Q bound again from the entries' current actions.
-    pub fn recompute_q(&self) {
-        self.q_bounds.recompute(&self.tree, &self.entries);
+    /// Slack for the cheap distance against this segment.
+    fn slack_m(&self, query: &Query) -> f64 {
+        slack_m(query.samples(), self.magnitude_m.max(query.magnitude_m()))
     }
 
     pub fn prepare(&self, query: &Query) -> Prepared {
@@ -112,7 +207,7 @@ impl Segment {
         }
     }
 
-    /// The best eligible Q under `node` (−∞ if none; no node when the tree is empty).
+    /// The best eligible Q under `node` (−∞ if none).
     pub fn node_q(&self, node: u32, kind: Kind) -> f64 {
         self.q_bounds.node(node, kind)
     }
@@ -128,105 +223,72 @@ impl Segment {
             .node_may_hold(node, query.u_mps(), eps_u, &prepared.bound, eps_l)
     }
 
-    /// Calls `offer` with every ε-close entry of the leaf `node` whose best
-    /// eligible Q passes `wanted` (asked before any distance is computed).
-    pub fn close_in_leaf<'a>(
-        &'a self,
+    /// Whether tree position `i` may be ε-close, by the cheap bounds alone.
+    fn may_be_close_at(&self, query: &Query, prepared: &Prepared, i: usize) -> bool {
+        let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
+        // Written with `>` like every test here: a NaN ε rejects nothing.
+        self.tree.point_may_be(i, query.u_mps(), eps_u, &prepared.bound, eps_l)
+            && !(query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m > eps_l)
+    }
+
+    /// Eq (15)–(16) from the query to regular entry i, as core computes it.
+    fn distance_at(&self, query: &Query, i: usize) -> StateDistance {
+        query.distance(&state_of(self.tree.u_mps(i), &self.shapes[i]))
+    }
+
+    /// Calls `offer(entry, distance)` for every ε-close entry of the leaf
+    /// `node` whose best eligible Q passes `wanted` (asked before any
+    /// distance is computed).
+    pub fn close_in_leaf(
+        &self,
         query: &Query,
         prepared: &Prepared,
         node: u32,
         kind: Kind,
         wanted: impl Fn(f64) -> bool,
-        mut offer: impl FnMut(&'a Entry, StateDistance),
+        mut offer: impl FnMut(usize, StateDistance),
     ) {
-        let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
-        for position in self.tree.positions(node) {
-            if !wanted(self.q_bounds.point(position, kind))
-                || !self
-                    .tree
-                    .point_may_be(position, query.u_mps(), eps_u, &prepared.bound, eps_l)
-                || query.approx_dlambda_m(&self.shapes[position]) - prepared.slack_m > eps_l
-            {
+        for i in self.tree.positions(node) {
+            if !wanted(self.q_bounds.point(i, kind)) || !self.may_be_close_at(query, prepared, i) {
                 continue;
             }
-            let entry = &self.entries[position];
-            let distance = query.distance(entry);
+            let distance = self.distance_at(query, i);
             if query.is_close(&distance) {
-                offer(entry, distance);
+                offer(i, distance);
             }
         }
     }
 
-    pub fn len(&self) -> usize {
-        self.entries.len()
-    }
-
-    pub fn irregular_count(&self) -> usize {
-        self.entries.len() - self.tree.len()
-    }
-
-    pub fn primitive_count(&self) -> usize {
-        self.primitive_count
-    }
-
-    pub fn entries(&self) -> &[Arc<Entry>] {
-        &self.entries
-    }
-
-    /// The entries outside the tree (non-finite or huge states).
-    pub fn irregular(&self) -> &[Arc<Entry>] {
-        &self.entries[self.tree.len()..]
-    }
-
-    /// The entry with the smallest id.
-    pub fn first_by_id(&self) -> Option<&Arc<Entry>> {
-        self.by_id.first().map(|(_, i)| &self.entries[*i as usize])
-    }
-
-    pub fn find(&self, id: i64) -> Option<&Arc<Entry>> {
-        let k = self.by_id.binary_search_by_key(&id, |(i, _)| *i).ok()?;
-        Some(&self.entries[self.by_id[k].1 as usize])
-    }
-
-    /// Slack for the cheap distance against this segment.
-    fn slack_m(&self, query: &Query) -> f64 {
-        slack_m(query.samples(), self.magnitude_m.max(query.magnitude_m()))
-    }
-
     /// Appends every ε-close regular entry (by core's own test on the exact
-    /// distance) to `out`.
-    pub fn collect_close<'a>(&'a self, query: &Query, out: &mut Vec<Found<'a>>) {
+    /// distance) to `out`, as (entry, distance).
+    pub fn collect_close(&self, query: &Query, out: &mut Vec<(usize, StateDistance)>) {
         let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
-        let slack = self.slack_m(query);
-        let bound = query.shape_bound(self.magnitude_m);
-        self.tree.within(query.u_mps(), eps_u, &bound, eps_l, |position| {
-            if query.approx_dlambda_m(&self.shapes[position]) - slack > eps_l {
+        let prepared = self.prepare(query);
+        self.tree.within(query.u_mps(), eps_u, &prepared.bound, eps_l, |i| {
+            if query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m > eps_l {
                 return;
             }
-            let entry = &self.entries[position];
-            let distance = query.distance(entry);
+            let distance = self.distance_at(query, i);
             if query.is_close(&distance) {
-                out.push(Found { entry, distance });
+                out.push((i, distance));
             }
         });
     }
 
     /// Improves `best` with this segment's nearest regular entry by shape
     /// distance (ties: smaller id), searching the tree best-first.
-    pub fn improve_nearest<'a>(&'a self, query: &Query, best: &mut Option<Found<'a>>) {
-        let slack = self.slack_m(query);
-        let bound = query.shape_bound(self.magnitude_m);
+    pub fn improve_nearest(&self, query: &Query, best: &mut Option<Found>) {
+        let prepared = self.prepare(query);
         let best_m = |best: &Option<Found>| best.map_or(f64::INFINITY, |b| b.distance.dlambda_m);
         let start_m = best_m(best);
-        self.tree.best_first(&bound, start_m, |position| {
+        self.tree.best_first(&prepared.bound, start_m, |i| {
             let known = best_m(best);
-            if query.approx_dlambda_m(&self.shapes[position]) - slack > known {
+            if query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m > known {
                 return known;
             }
-            let entry = &self.entries[position];
             let found = Found {
-                entry,
-                distance: query.distance(entry),
+                id: self.ids[i],
+                distance: self.distance_at(query, i),
             };
             if found.is_nearer_than(best) {
                 *best = Some(found);

@@ -11,10 +11,10 @@
 use super::centroid::is_regular;
 use super::confident::best_close;
 use super::decide::{choose, not_confident};
-use super::entry::Entry;
+use super::entry::Source;
 use super::query::{Found, Query};
 use super::segment::Segment;
-use super::types::Lookup;
+use super::types::{IndexedManeuver, Lookup};
 use std::collections::HashSet;
 use std::sync::Arc;
 use swoop_core::library::Closure;
@@ -32,12 +32,12 @@ pub(crate) struct Snapshot {
 }
 
 impl Snapshot {
-    /// One segment over `entries` (ids unique).
-    pub fn of_entries(entries: Vec<Arc<Entry>>) -> Snapshot {
-        if entries.is_empty() {
+    /// One segment over `ms` (ids unique).
+    pub fn of_maneuvers(ms: &[IndexedManeuver]) -> Snapshot {
+        if ms.is_empty() {
             return Snapshot::default();
         }
-        Snapshot::of_segments(vec![Arc::new(Segment::build(entries))])
+        Snapshot::of_segments(vec![Arc::new(Segment::build(ms.iter().map(Source::New).collect()))])
     }
 
     fn of_segments(segments: Vec<Arc<Segment>>) -> Snapshot {
@@ -62,56 +62,50 @@ impl Snapshot {
         self.segments.iter().map(|s| s.len()).collect()
     }
 
-    pub fn find(&self, id: i64) -> Option<&Arc<Entry>> {
-        self.segments.iter().find_map(|s| s.find(id))
-    }
-
     /// The segment holding `id` and the entry's index in it.
     pub fn locate(&self, id: i64) -> Option<(&Segment, usize)> {
-        self.segments
-            .iter()
-            .find_map(|s| s.locate(id).map(|(index, _)| (&**s, index)))
+        self.segments.iter().find_map(|s| s.locate(id).map(|i| (&**s, i)))
     }
 
-    /// Recomputes the Q bounds of the segments not shared with `before`
-    /// (built from entries whose actions may have changed since).
-    pub fn recompute_q_of_new(&self, before: &Snapshot) {
-        for s in &self.segments {
-            if !before.segments.iter().any(|b| Arc::ptr_eq(b, s)) {
-                s.recompute_q();
-            }
-        }
+    /// Sets one action's Q and visits; false if the maneuver or the action
+    /// is unknown. Callers serialise writes.
+    pub fn update(&self, maneuver_id: i64, primitive_id: i64, q: f64, visits: u64) -> bool {
+        self.locate(maneuver_id)
+            .is_some_and(|(segment, i)| segment.update(i, primitive_id, q, visits))
+    }
+
+    /// Every entry as a build source.
+    fn sources(&self) -> impl Iterator<Item = Source<'_>> {
+        self.segments
+            .iter()
+            .flat_map(|s| (0..s.len() as u32).map(move |i| Source::Old(s, i)))
     }
 
     /// This snapshot plus `batch` (ids unique within it). A batch that
     /// repeats a stored id replaces that maneuver, which rebuilds the whole
     /// index once (the store never does this in normal operation).
-    pub fn with_inserted(&self, batch: Vec<Arc<Entry>>) -> Snapshot {
+    pub fn with_inserted(&self, batch: &[IndexedManeuver]) -> Snapshot {
         if batch.is_empty() {
             return self.clone();
         }
-        if batch.iter().any(|e| self.find(e.id).is_some()) {
-            let replaced: HashSet<i64> = batch.iter().map(|e| e.id).collect();
-            let mut all: Vec<Arc<Entry>> = self
-                .segments
-                .iter()
-                .flat_map(|s| s.entries())
-                .filter(|e| !replaced.contains(&e.id))
-                .cloned()
-                .collect();
-            all.extend(batch);
-            return Snapshot::of_entries(all);
+        if batch.iter().any(|m| self.locate(m.id).is_some()) {
+            let replaced: HashSet<i64> = batch.iter().map(|m| m.id).collect();
+            let mut all: Vec<Source> = self.sources().filter(|s| !replaced.contains(&s.id())).collect();
+            all.extend(batch.iter().map(Source::New));
+            return Snapshot::of_segments(vec![Arc::new(Segment::build(all))]);
         }
-        let mut segments = self.segments.clone();
-        let mut pending = batch;
-        while let Some(last) = segments.last() {
-            if last.len() > MERGE_RATIO * pending.len() {
-                break;
-            }
-            pending.extend(last.entries().iter().cloned());
-            segments.pop();
+        let mut keep = self.segments.len();
+        let mut pending = batch.len();
+        while keep > 0 && self.segments[keep - 1].len() <= MERGE_RATIO * pending {
+            keep -= 1;
+            pending += self.segments[keep].len();
         }
-        segments.push(Arc::new(Segment::build(pending)));
+        let mut sources: Vec<Source> = batch.iter().map(Source::New).collect();
+        for s in &self.segments[keep..] {
+            sources.extend((0..s.len() as u32).map(|i| Source::Old(s, i)));
+        }
+        let mut segments = self.segments[..keep].to_vec();
+        segments.push(Arc::new(Segment::build(sources)));
         Snapshot::of_segments(segments)
     }
 
@@ -138,28 +132,24 @@ impl Snapshot {
         // order: collect every ε-close state and fold as core does.
         let mut close = Vec::new();
         for segment in &self.segments {
-            segment.collect_close(&query, &mut close);
-        }
-        for entry in self.irregular() {
-            let distance = query.distance(entry);
-            if query.is_close(&distance) {
-                close.push(Found { entry, distance });
+            let mut found = Vec::new();
+            segment.collect_close(&query, &mut found);
+            close.extend(found.into_iter().map(|(i, d)| (&**segment, i, d)));
+            for i in segment.irregular() {
+                let distance = query.distance(&segment.state(i));
+                if query.is_close(&distance) {
+                    close.push((&**segment, i, distance));
+                }
             }
         }
         // Ids are unique, so this is core's scan order.
-        close.sort_unstable_by_key(|f| f.entry.id);
-        let candidates: Vec<_> = close.iter().map(|f| (&**f.entry, f.distance)).collect();
-        choose(&candidates, closure, alternatives).unwrap_or_else(|| not_confident(self.nearest(&query)))
-    }
-
-    /// Entries outside the trees, which every lookup checks one by one.
-    fn irregular(&self) -> impl Iterator<Item = &Arc<Entry>> {
-        self.segments.iter().flat_map(|s| s.irregular())
+        close.sort_unstable_by_key(|(s, i, _)| s.id(*i));
+        choose(&close, closure, alternatives).unwrap_or_else(|| not_confident(self.nearest(&query)))
     }
 
     /// The nearest entry by shape distance, first by id on ties, as core's
     /// scan finds it.
-    fn nearest<'a>(&'a self, query: &Query) -> Option<Found<'a>> {
+    fn nearest(&self, query: &Query) -> Option<Found> {
         let mut best = None;
         for segment in &self.segments {
             segment.improve_nearest(query, &mut best);
@@ -173,21 +163,23 @@ impl Snapshot {
         let first = self
             .segments
             .iter()
-            .filter_map(|s| s.first_by_id())
-            .min_by_key(|e| e.id);
-        if let Some(first) = first.filter(|e| !is_regular(&e.state)) {
-            let distance = query.distance(first);
+            .filter_map(|s| s.first_by_id().map(|i| (s, i)))
+            .min_by_key(|(s, i)| s.id(*i));
+        if let Some((s, i)) = first.filter(|(s, i)| *i >= s.tree_len()) {
+            let distance = query.distance(&s.state(i));
             if distance.dlambda_m.is_nan() {
-                return Some(Found { entry: first, distance });
+                return Some(Found { id: s.id(i), distance });
             }
         }
-        for entry in self.irregular() {
-            let found = Found {
-                entry,
-                distance: query.distance(entry),
-            };
-            if !found.distance.dlambda_m.is_nan() && found.is_nearer_than(&best) {
-                best = Some(found);
+        for s in &self.segments {
+            for i in s.irregular() {
+                let found = Found {
+                    id: s.id(i),
+                    distance: query.distance(&s.state(i)),
+                };
+                if !found.distance.dlambda_m.is_nan() && found.is_nearer_than(&best) {
+                    best = Some(found);
+                }
             }
         }
         best
@@ -196,19 +188,26 @@ impl Snapshot {
     /// Core's loop itself, over every entry in id order: the answer for a
     /// non-finite or huge query, where bounds prove nothing.
     fn brute_force(&self, state: &ManeuverState, closure: &Closure, alternatives: usize) -> Lookup {
-        let mut all: Vec<&Arc<Entry>> = self.segments.iter().flat_map(|s| s.entries()).collect();
-        all.sort_unstable_by_key(|e| e.id);
+        let mut all: Vec<(&Segment, usize)> = self
+            .segments
+            .iter()
+            .flat_map(|s| (0..s.len()).map(move |i| (&**s, i)))
+            .collect();
+        all.sort_unstable_by_key(|(s, i)| s.id(*i));
         let mut candidates = Vec::new();
         let mut nearest: Option<Found> = None;
-        for entry in all {
-            let d = state.distance(&entry.state, closure.samples);
+        for (s, i) in all {
+            let d = state.distance(&s.state(i), closure.samples);
             if nearest.is_none_or(|n| d.dlambda_m < n.distance.dlambda_m) {
-                nearest = Some(Found { entry, distance: d });
+                nearest = Some(Found {
+                    id: s.id(i),
+                    distance: d,
+                });
             }
             if d.du_mps > closure.epsilon_u_mps || d.dlambda_m > closure.epsilon_lambda_m {
                 continue;
             }
-            candidates.push((&**entry, d));
+            candidates.push((s, i, d));
         }
         choose(&candidates, closure, alternatives).unwrap_or_else(|| not_confident(nearest))
     }

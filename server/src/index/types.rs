@@ -1,6 +1,7 @@
 //! The index's public data: what goes in (maneuvers with their actions, as
 //! the store keeps them, with store ids) and what a lookup answers.
 
+use swoop_core::learning::LearnedManeuver;
 use swoop_core::maneuver::{ManeuverState, StateDistance};
 use swoop_core::primitive::Primitive;
 
@@ -27,8 +28,34 @@ pub struct IndexedManeuver {
     pub actions: Vec<IndexedAction>,
 }
 
+impl IndexedManeuver {
+    /// A learned maneuver (as a library file holds it) under store ids: the
+    /// maneuver's `id` and its actions' ids from `first_primitive_id` on.
+    pub fn from_learned(id: i64, first_primitive_id: i64, m: LearnedManeuver) -> Self {
+        IndexedManeuver {
+            id,
+            label: m.label,
+            state: m.state,
+            nominal_duration_s: m.nominal_duration_s,
+            actions: m
+                .actions
+                .into_iter()
+                .zip(first_primitive_id..)
+                .map(|(a, primitive_id)| IndexedAction {
+                    primitive_id,
+                    primitive: a.primitive,
+                    q: a.q,
+                    visits: a.visits,
+                })
+                .collect(),
+        }
+    }
+}
+
 /// The answer to a lookup: same content as core's `Decision`, with store ids.
-/// Serialised as is in REST answers.
+/// Serialised as is in REST answers. The index itself leaves
+/// `maneuver_label` and `primitive` empty (it does not hold them); the
+/// application fills them from the store by id before answering.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
 #[schema(as = LookupResponse)]
 pub struct Lookup {

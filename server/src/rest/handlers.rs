@@ -55,7 +55,7 @@ fn path_id(raw: &str) -> Result<i64, ApiError> {
     request_body = LookupInput,
     responses((status = 200, description = "The decision.", body = LookupAnswer)))]
 pub async fn lookup(State(app): AppState, Body(input): Body<LookupInput>) -> ApiResult<Json<LookupAnswer>> {
-    Ok(Json(app.lookup(&input)?))
+    Ok(Json(app.lookup(&input).await?))
 }
 
 /// The answers of a batch lookup, in the order of the states.

@@ -6,6 +6,7 @@
 //! SQLite's lock, and no caller ever sees SQLITE_BUSY; readers use their own
 //! pool and, under WAL, never block the writer nor wait for it.
 
+mod details;
 mod jobs;
 mod maneuvers;
 mod rows;

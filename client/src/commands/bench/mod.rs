@@ -101,8 +101,14 @@ fn run_lookup(args: &BenchLookupArgs) -> Result<()> {
     let load = Load::from_args(args)?;
     // Files and synthesis before the runtime: none of it may block a worker.
     let states = match &args.states {
-        Some(path) => states::from_file(path, args.shuffle, args.seed)?,
-        None => states::synthetic(args.distribution, args.seed, load.requests(), args.shuffle)?,
+        Some(path) => states::from_file(path, args.shuffle, args.seed, args.reach_eps)?,
+        None => states::synthetic(
+            args.distribution,
+            args.seed,
+            load.requests(),
+            args.shuffle,
+            args.reach_eps,
+        )?,
     };
     let runtime = remote::runtime()?;
     runtime.block_on(async {

@@ -5,7 +5,7 @@
 use crate::remote::convert::state_out;
 use anyhow::{anyhow, bail, Result};
 use std::path::Path;
-use swoop_core::library::synth::{turn_families, Distribution, Synth, SynthSpec};
+use swoop_core::library::synth::{turn_families, vehicle_queries, Distribution, Synth, SynthSpec};
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::ManeuverState;
 use swoop_core::vehicle::Vehicle;
@@ -30,24 +30,31 @@ impl States {
     }
 }
 
-/// Every maneuver's state of a library file, in file order or shuffled by `seed`.
-pub fn from_file(path: &Path, shuffle: bool, seed: u64) -> Result<States> {
+/// Every maneuver's state of a library file, in file order or shuffled by
+/// `seed`, each moved by up to `reach_eps` ε (0: as stored).
+pub fn from_file(path: &Path, shuffle: bool, seed: u64, reach_eps: f64) -> Result<States> {
     let library = Library::load(path).map_err(|e| anyhow!("--states {}: {e}", path.display()))?;
     if library.maneuvers.is_empty() {
         bail!("--states {}: the library holds no maneuvers to look up", path.display());
     }
     let states: Vec<ManeuverState> = library.maneuvers.into_iter().map(|m| m.state).collect();
     let order = if shuffle { "shuffled" } else { "in order" };
+    let origin = format!(
+        "file {} ({}, {order}{})",
+        path.display(),
+        count(states.len()),
+        reached(reach_eps)
+    );
     Ok(States {
-        origin: format!("file {} ({}, {order})", path.display(), count(states.len())),
-        messages: arrange(states, shuffle, seed),
+        origin,
+        messages: arrange(moved(states, reach_eps, seed), shuffle, seed),
     })
 }
 
 /// `min(needed, MAX_SYNTH_STATES)` states drawn as `swoop library synth`
 /// draws a library's (same seed, distribution and default actions: the same
 /// states), around the FPV250's turn families.
-pub fn synthetic(distribution: Distribution, seed: u64, needed: u64, shuffle: bool) -> Result<States> {
+pub fn synthetic(distribution: Distribution, seed: u64, needed: u64, shuffle: bool, reach_eps: f64) -> Result<States> {
     let families = turn_families(&Vehicle::fpv250()).map_err(|e| anyhow!("cannot build the turn families: {e}"))?;
     let spec = SynthSpec {
         maneuvers: needed.clamp(1, MAX_SYNTH_STATES) as usize,
@@ -63,12 +70,30 @@ pub fn synthetic(distribution: Distribution, seed: u64, needed: u64, shuffle: bo
     let order = if shuffle { ", shuffled" } else { "" };
     Ok(States {
         origin: format!(
-            "synthetic {}, seed {seed} ({}{order})",
+            "synthetic {}, seed {seed} ({}{order}{})",
             distribution.as_str(),
-            count(states.len())
+            count(states.len()),
+            reached(reach_eps)
         ),
-        messages: arrange(states, shuffle, seed),
+        messages: arrange(moved(states, reach_eps, seed), shuffle, seed),
     })
+}
+
+/// Each state moved by up to `reach_eps` ε as core's `vehicle_queries` moves them.
+fn moved(states: Vec<ManeuverState>, reach_eps: f64, seed: u64) -> Vec<ManeuverState> {
+    if reach_eps == 0.0 {
+        return states;
+    }
+    let refs: Vec<&ManeuverState> = states.iter().collect();
+    vehicle_queries(&refs, &[], states.len(), reach_eps, &Closure::default(), seed)
+}
+
+fn reached(reach_eps: f64) -> String {
+    if reach_eps == 0.0 {
+        String::new()
+    } else {
+        format!(", moved by up to {reach_eps} ε")
+    }
 }
 
 fn count(n: usize) -> String {

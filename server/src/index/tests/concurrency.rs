@@ -159,7 +159,8 @@ fn readers_during_updates_see_consistent_answers() {
                         .iter()
                         .find(|a| Some(a.primitive_id) == got.primitive_id)
                         .unwrap();
-                    assert_eq!(got.primitive.as_ref(), Some(&a.primitive));
+                    // The index names the primitive by id; the store holds it.
+                    assert_eq!(got.primitive, None);
                     assert_eq!(got.distance, Some(state.distance(&m.state, closure.samples)));
                     let q = got.q.unwrap();
                     assert!(q > 0.0 && (q == a.q || WRITTEN_Q.contains(&q)), "{q}");

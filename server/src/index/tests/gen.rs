@@ -234,7 +234,7 @@ impl Reference {
             .map(|d| self.lookup_of(d, &mut used));
         let mut first = ranked.next().expect("decide_ranked answers at least once");
         first.alternatives = ranked.collect();
-        first
+        without_details(first)
     }
 
     /// One core decision with store ids; an action already `used` (an
@@ -268,6 +268,15 @@ impl Reference {
             alternatives: Vec::new(),
         }
     }
+}
+
+/// What the index answers of core's decision: all but the label and the
+/// primitive's profiles, which the application fills in from the store.
+pub fn without_details(mut l: Lookup) -> Lookup {
+    l.maneuver_label = None;
+    l.primitive = None;
+    l.alternatives = l.alternatives.into_iter().map(without_details).collect();
+    l
 }
 
 /// How many lookups were confident and how many not, to show both paths ran.

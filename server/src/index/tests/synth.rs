@@ -4,16 +4,11 @@
 //! updates move the best actions and inserts add segments.
 
 use super::gen::{Gen, Reference};
-use crate::index::{IndexedAction, IndexedManeuver, StateIndex};
+use crate::index::{synthetic, IndexedManeuver, StateIndex};
 use rand::Rng;
-use std::sync::LazyLock;
-use swoop_core::library::synth::{turn_families, Distribution, Family, Synth, SynthSpec};
+use swoop_core::library::synth::Distribution;
 use swoop_core::library::Closure;
 use swoop_core::maneuver::ManeuverState;
-use swoop_core::vehicle::Vehicle;
-
-static FAMILIES: LazyLock<Vec<Family>> =
-    LazyLock::new(|| turn_families(&Vehicle::default()).expect("the built-in courses plan"));
 
 /// Maneuvers per library: at 3,000 a clustered family holds ~90 states
 /// within a few ε, so most queries have dozens of ε-close states.
@@ -21,38 +16,8 @@ const MANEUVERS: usize = 3000;
 const QUERIES: usize = 10_000;
 
 fn library(distribution: Distribution, seed: u64) -> Vec<IndexedManeuver> {
-    let spec = SynthSpec {
-        maneuvers: MANEUVERS,
-        distribution,
-        seed,
-        actions_per_maneuver: None,
-        closure: Closure::default(),
-    };
-    let mut primitive_id = 0;
-    Synth::new(spec, &FAMILIES)
-        .expect("families exist")
-        .enumerate()
-        .map(|(i, m)| IndexedManeuver {
-            // Gaps in the ids, as deletions leave them.
-            id: 3 * i as i64 + 1,
-            label: m.label,
-            state: m.state,
-            nominal_duration_s: m.nominal_duration_s,
-            actions: m
-                .actions
-                .into_iter()
-                .map(|a| {
-                    primitive_id += 1;
-                    IndexedAction {
-                        primitive_id,
-                        primitive: a.primitive,
-                        q: a.q,
-                        visits: a.visits,
-                    }
-                })
-                .collect(),
-        })
-        .collect()
+    // Gaps in the ids, as deletions leave them.
+    synthetic(MANEUVERS, distribution, seed, 3).expect("the built-in courses plan")
 }
 
 /// A query the way vehicles ask: a stored state moved by up to a few ε
@@ -129,9 +94,21 @@ fn check(distribution: Distribution, seed: u64) {
         with_alternatives += usize::from(!got.alternatives.is_empty());
     }
     // Both of the switch's answers, and ranked ones, were compared.
-    assert!(confident > QUERIES / 10, "{}: {confident} confident", distribution.as_str());
-    assert!(confident < QUERIES * 99 / 100, "{}: {confident} confident", distribution.as_str());
-    assert!(with_alternatives > QUERIES / 20, "{}: {with_alternatives}", distribution.as_str());
+    assert!(
+        confident > QUERIES / 10,
+        "{}: {confident} confident",
+        distribution.as_str()
+    );
+    assert!(
+        confident < QUERIES * 99 / 100,
+        "{}: {confident} confident",
+        distribution.as_str()
+    );
+    assert!(
+        with_alternatives > QUERIES / 20,
+        "{}: {with_alternatives}",
+        distribution.as_str()
+    );
 }
 
 #[test]
