@@ -36,28 +36,42 @@ fn main() -> Result<(), String> {
         black_box(index.lookup(q, &closure));
     }
     let mut times_us: Vec<f64> = Vec::with_capacity(queries.len());
-    let mut confident = 0;
+    let mut by_answer: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for q in &queries {
         let start = Instant::now();
-        confident += usize::from(black_box(index.lookup(q, &closure)).confident);
-        times_us.push(start.elapsed().as_secs_f64() * 1e6);
+        let confident = black_box(index.lookup(q, &closure)).confident;
+        let us = start.elapsed().as_secs_f64() * 1e6;
+        times_us.push(us);
+        by_answer[usize::from(confident)].push(us);
     }
-    times_us.sort_unstable_by(f64::total_cmp);
-    let at = |per_mille: usize| times_us[((per_mille * times_us.len()).div_ceil(1000)).clamp(1, times_us.len()) - 1];
+    let [not_confident, confident] = by_answer.map(|mut t| percentiles(&mut t));
     println!(
         "{{\"distribution\":\"{}\",\"maneuvers\":{maneuvers},\"primitives\":{primitives},\"lookups\":{lookups},\
-         \"confident\":{confident},\"build_s\":{:.3},\"resident_mib\":{},\
-         \"latency_us\":{{\"p50\":{:.2},\"p90\":{:.2},\"p99\":{:.2},\"p999\":{:.2},\"max\":{:.2}}}}}",
+         \"build_s\":{:.3},\"resident_mib\":{},\"latency_us\":{},\"confident\":{confident},\"not_confident\":{not_confident}}}",
         distribution.as_str(),
         build.as_secs_f64(),
         resident_mib.map_or("null".into(), |m| m.to_string()),
+        percentiles(&mut times_us),
+    );
+    Ok(())
+}
+
+/// `{"count":…,"p50":…,…}` of `times_us` (µs, nearest rank).
+fn percentiles(times_us: &mut [f64]) -> String {
+    if times_us.is_empty() {
+        return "{\"count\":0}".into();
+    }
+    times_us.sort_unstable_by(f64::total_cmp);
+    let n = times_us.len();
+    let at = |per_mille: usize| times_us[(per_mille * n).div_ceil(1000).clamp(1, n) - 1];
+    format!(
+        "{{\"count\":{n},\"p50\":{:.2},\"p90\":{:.2},\"p99\":{:.2},\"p999\":{:.2},\"max\":{:.2}}}",
         at(500),
         at(900),
         at(990),
         at(999),
-        times_us[times_us.len() - 1],
-    );
-    Ok(())
+        times_us[n - 1]
+    )
 }
 
 fn resident_mib() -> Option<u64> {

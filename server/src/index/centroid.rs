@@ -29,6 +29,73 @@ const MAX_REGULAR_MAGNITUDE: f64 = 1e100;
 /// A state's shape control points, flat: what the centroid is linear in.
 pub(crate) type Shape = [[f64; 3]; SHAPE_POINTS];
 
+/// The trees' samples split into this many runs of consecutive samples:
+/// the mean of the runs' centroid distances is a lower bound of eq (16)
+/// (the triangle inequality in each run), as tight as the single centroid
+/// at 1 run and exact at one run per sample. Four runs of five keep the
+/// tree at 13 dimensions and let it tell shapes apart that share a centroid.
+pub(crate) const GROUPS: usize = 4;
+const _: () = assert!(TREE_SAMPLES % GROUPS == 0, "the runs split the tree's samples evenly");
+
+/// The runs' centroids, run g at `[3g..3g + 3]`: what the trees index.
+pub(crate) type Features = [f64; 3 * GROUPS];
+
+/// The mean Bernstein weights of each run of [`GROUPS`] (see there).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GroupWeights {
+    weights: [[f64; SHAPE_POINTS]; GROUPS],
+}
+
+impl GroupWeights {
+    pub fn new() -> Self {
+        let per = TREE_SAMPLES / GROUPS;
+        let mut weights = [[0.0; SHAPE_POINTS]; GROUPS];
+        for i in 0..TREE_SAMPLES {
+            let t = i as f64 / (TREE_SAMPLES - 1) as f64;
+            for (k, w) in weights[i / per].iter_mut().enumerate() {
+                *w += bernstein(SHAPE_POINTS - 1, k, t);
+            }
+        }
+        Self {
+            weights: weights.map(|g| g.map(|w| w / per as f64)),
+        }
+    }
+
+    pub fn features(&self, shape: &Shape) -> Features {
+        let mut f = [0.0; 3 * GROUPS];
+        for (g, weights) in self.weights.iter().enumerate() {
+            for (p, w) in shape.iter().zip(weights) {
+                for c in 0..3 {
+                    f[3 * g + c] += w * p[c];
+                }
+            }
+        }
+        f
+    }
+}
+
+/// Run g's centroid of `features`.
+pub(crate) fn group(features: &Features, g: usize) -> [f64; 3] {
+    [features[3 * g], features[3 * g + 1], features[3 * g + 2]]
+}
+
+/// The mean of the runs' centroids: the curve's sample centroid at [`TREE_SAMPLES`], up to rounding.
+pub(crate) fn mean_of_groups(features: &Features) -> [f64; 3] {
+    let mut c = [0.0; 3];
+    for g in 0..GROUPS {
+        for (ci, v) in c.iter_mut().zip(group(features, g)) {
+            *ci += v / GROUPS as f64;
+        }
+    }
+    c
+}
+
+/// The lower bound of eq (16) at [`TREE_SAMPLES`] the runs give: the mean
+/// of their centroid distances (before the rounding slack is taken off).
+pub(crate) fn group_distance_m(a: &Features, b: &Features) -> f64 {
+    (0..GROUPS).map(|g| euclid_m(&group(a, g), &group(b, g))).sum::<f64>() / GROUPS as f64
+}
+
 pub(crate) fn shape_of(state: &ManeuverState) -> Shape {
     state.shape_m.map(|p| [p.x, p.y, p.z])
 }
@@ -163,6 +230,30 @@ mod tests {
                 magnitude_m(&shape_of(&a)).max(magnitude_m(&shape_of(&b))),
             );
             assert!(bound - slack <= d, "bound {bound} > distance {d}");
+        }
+    }
+
+    #[test]
+    fn the_runs_bound_never_exceeds_the_shape_distance_and_beats_the_centroid() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let (groups, whole) = (GroupWeights::new(), CentroidWeights::new(TREE_SAMPLES));
+        for _ in 0..2000 {
+            let (a, mut b) = (random_state(&mut rng), random_state(&mut rng));
+            if rng.random_bool(0.5) {
+                b.shape_m = a
+                    .shape_m
+                    .map(|p| p + Vector3::new(1e-12, -1e-12, 1e-3) * rng.random::<f64>());
+            }
+            let (sa, sb) = (shape_of(&a), shape_of(&b));
+            let (fa, fb) = (groups.features(&sa), groups.features(&sb));
+            let d = a.distance(&b, TREE_SAMPLES).dlambda_m;
+            let slack = slack_m(TREE_SAMPLES, magnitude_m(&sa).max(magnitude_m(&sb)));
+            let runs = group_distance_m(&fa, &fb);
+            assert!(runs - slack <= d, "runs {runs} > distance {d}");
+            let centroid = euclid_m(&whole.centroid_m(&sa), &whole.centroid_m(&sb));
+            assert!(runs + slack >= centroid, "runs {runs} < centroid {centroid}");
+            let mean = mean_of_groups(&fa);
+            assert!(euclid_m(&mean, &whole.centroid_m(&sa)) <= slack);
         }
     }
 

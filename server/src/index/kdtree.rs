@@ -1,4 +1,5 @@
-//! A static k-d tree over 4-D points (entry speed u, shape centroid x, y, z),
+//! A static k-d tree over 13-D points (entry speed u, then the shape's
+//! features: the centroids of its runs of samples, see `centroid::GROUPS`),
 //! each point also carrying a radius (how far its shape's control points
 //! reach from the centroid).
 //!
@@ -21,15 +22,20 @@
 //! Comparisons use `>` on purpose: a NaN limit (a NaN ε) prunes nothing,
 //! as in core's brute force, where a NaN ε rejects nothing.
 
+use super::centroid::{Features, GROUPS};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-/// (u in m/s, centroid x, y, z in m).
-pub(crate) type Point = [f64; 4];
+/// Coordinates of a point: u, then the features.
+pub(crate) const DIM: usize = 1 + 3 * GROUPS;
 
-/// Points per leaf: small enough to prune well, large enough that the
-/// per-node overhead stays a fraction of the points' own memory.
-const LEAF_SIZE: usize = 12;
+/// (u in m/s, features in m).
+pub(crate) type Point = [f64; DIM];
+
+/// Points per leaf: a 13-D node costs about two points' memory, and a
+/// point's bound is about as cheap as a node's; 32 measured a little faster
+/// than 12 on the synthetic libraries (BENCHMARKS.md, "Scale").
+const LEAF_SIZE: usize = 32;
 
 /// When choosing a split, a spread in u counts this much per m/s against 1
 /// per metre of centroid: the default closure's ε_λ/ε_u (0.05 m / 0.3 m/s),
@@ -43,15 +49,15 @@ const NO_CHILD: u32 = u32::MAX;
 /// from what the tree knows about them. Both must never exceed the true
 /// distance of any point they cover (callers build rounding slack in).
 pub(crate) trait LowerBound {
-    /// For any point of a node: centroids within the box `lo..=hi`, radii up to `max_radius_m`.
-    fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], max_radius_m: f64) -> f64;
-    fn of_point(&self, centroid_m: &[f64; 3], radius_m: f64) -> f64;
+    /// For any point of a node: features within the box `lo..=hi`, radii up to `max_radius_m`.
+    fn of_node(&self, lo: &Features, hi: &Features, max_radius_m: f64) -> f64;
+    fn of_point(&self, features: &Features, radius_m: f64) -> f64;
 }
 
 /// Euclidean distance from a point to the box `lo..=hi`.
-pub(crate) fn box_distance_m(c: &[f64; 3], lo: &[f64; 3], hi: &[f64; 3]) -> f64 {
+pub(crate) fn box_distance_m<const N: usize>(c: &[f64; N], lo: &[f64; N], hi: &[f64; N]) -> f64 {
     let mut sum = 0.0;
-    for k in 0..3 {
+    for k in 0..N {
         let g = gap(c[k], lo[k], hi[k]);
         sum += g * g;
     }
@@ -80,7 +86,7 @@ impl Node {
     }
 
     fn bound(&self, b: &impl LowerBound) -> f64 {
-        b.of_node(&centroid_of(&self.lo), &centroid_of(&self.hi), self.max_radius_m)
+        b.of_node(features_of(&self.lo), features_of(&self.hi), self.max_radius_m)
     }
 }
 
@@ -94,8 +100,8 @@ fn gap(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-fn centroid_of(p: &Point) -> [f64; 3] {
-    [p[1], p[2], p[3]]
+fn features_of(p: &Point) -> &Features {
+    p[1..].try_into().expect("a point is u and the features")
 }
 
 #[derive(Debug, Default)]
@@ -201,7 +207,7 @@ impl KdTree {
         max_d_m: f64,
     ) -> bool {
         let p = &self.points[position];
-        !((u_mps - p[0]).abs() > max_du_mps || bound.of_point(&centroid_of(p), self.radii_m[position]) > max_d_m)
+        !((u_mps - p[0]).abs() > max_du_mps || bound.of_point(features_of(p), self.radii_m[position]) > max_d_m)
     }
 
     #[cfg(test)]
@@ -272,7 +278,7 @@ impl KdTree {
             }
             for position in node.start as usize..node.end as usize {
                 let p = &self.points[position];
-                if bound.of_point(&centroid_of(p), self.radii_m[position]) > best_m {
+                if bound.of_point(features_of(p), self.radii_m[position]) > best_m {
                     continue;
                 }
                 best_m = visit(position);
@@ -320,11 +326,11 @@ struct Item {
 }
 
 fn extent(items: &[Item]) -> (Point, Point, f64) {
-    let mut lo = [f64::INFINITY; 4];
-    let mut hi = [f64::NEG_INFINITY; 4];
+    let mut lo = [f64::INFINITY; DIM];
+    let mut hi = [f64::NEG_INFINITY; DIM];
     let mut max_radius_m: f64 = 0.0;
     for item in items {
-        for k in 0..4 {
+        for k in 0..DIM {
             lo[k] = lo[k].min(item.point[k]);
             hi[k] = hi[k].max(item.point[k]);
         }
@@ -336,7 +342,7 @@ fn extent(items: &[Item]) -> (Point, Point, f64) {
 /// The dimension to split: the widest, u weighted by [`U_SPLIT_WEIGHT`].
 fn widest(lo: &Point, hi: &Point) -> usize {
     let spread = |k: usize| (hi[k] - lo[k]) * if k == 0 { U_SPLIT_WEIGHT } else { 1.0 };
-    (1..4).fold(0, |best, k| if spread(k) > spread(best) { k } else { best })
+    (1..DIM).fold(0, |best, k| if spread(k) > spread(best) { k } else { best })
 }
 
 /// Builds the subtree over `items` (tree positions from `start`), returns its node index.
@@ -365,7 +371,6 @@ fn build_node(items: &mut [Item], start: usize, nodes: &mut Vec<Node>) -> u32 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::centroid::euclid_m;
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -374,12 +379,11 @@ mod tests {
         (0..n)
             .map(|_| {
                 // Clumps and exact duplicates, as libraries of similar turns have.
-                let raw = [
-                    rng.random_range(0.0..5.0),
-                    rng.random_range(-2.0..2.0),
-                    rng.random_range(-2.0..2.0),
-                    rng.random_range(-0.5..0.5),
-                ];
+                let raw: Point = std::array::from_fn(|k| match k {
+                    0 => rng.random_range(0.0..5.0),
+                    k if k % 3 == 0 => rng.random_range(-0.5..0.5),
+                    _ => rng.random_range(-2.0..2.0),
+                });
                 let point = raw.map(|v: f64| {
                     if rng.random_bool(0.3) {
                         (v * 4.0).round() / 4.0
@@ -392,16 +396,20 @@ mod tests {
             .collect()
     }
 
-    /// Plain centroid distance.
-    struct CentroidDistance([f64; 3]);
+    fn euclid_m(a: &Features, b: &Features) -> f64 {
+        box_distance_m(a, b, b)
+    }
+
+    /// Plain feature distance.
+    struct CentroidDistance(Features);
 
     impl LowerBound for CentroidDistance {
-        fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], _max_radius_m: f64) -> f64 {
+        fn of_node(&self, lo: &Features, hi: &Features, _max_radius_m: f64) -> f64 {
             box_distance_m(&self.0, lo, hi)
         }
 
-        fn of_point(&self, centroid_m: &[f64; 3], _radius_m: f64) -> f64 {
-            euclid_m(&self.0, centroid_m)
+        fn of_point(&self, features: &Features, _radius_m: f64) -> f64 {
+            euclid_m(&self.0, features)
         }
     }
 
@@ -409,24 +417,24 @@ mod tests {
     struct Anywhere;
 
     impl LowerBound for Anywhere {
-        fn of_node(&self, _lo: &[f64; 3], _hi: &[f64; 3], _max_radius_m: f64) -> f64 {
+        fn of_node(&self, _lo: &Features, _hi: &Features, _max_radius_m: f64) -> f64 {
             0.0
         }
 
-        fn of_point(&self, _centroid_m: &[f64; 3], _radius_m: f64) -> f64 {
+        fn of_point(&self, _features: &Features, _radius_m: f64) -> f64 {
             0.0
         }
     }
 
     /// Centroid distance minus the point's radius: exercises the radii.
-    struct Shrunk([f64; 3]);
+    struct Shrunk(Features);
 
     impl LowerBound for Shrunk {
-        fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], max_radius_m: f64) -> f64 {
+        fn of_node(&self, lo: &Features, hi: &Features, max_radius_m: f64) -> f64 {
             box_distance_m(&self.0, lo, hi) - 0.5 * max_radius_m
         }
 
-        fn of_point(&self, c: &[f64; 3], radius_m: f64) -> f64 {
+        fn of_point(&self, c: &Features, radius_m: f64) -> f64 {
             euclid_m(&self.0, c) - 0.5 * radius_m
         }
     }
@@ -453,16 +461,16 @@ mod tests {
             for k in 0..60 {
                 let q = random_points(&mut rng, 1)[0].0;
                 let (du, dc) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
-                let qc = centroid_of(&q);
+                let qc = *features_of(&q);
                 let mut found = Vec::new();
                 let of_point: Box<dyn Fn(usize) -> f64> = match k % 3 {
                     0 => {
                         tree.within(q[0], du, &CentroidDistance(qc), dc, |p| found.push(p));
-                        Box::new(|p| euclid_m(&qc, &centroid_of(tree.point(p))))
+                        Box::new(|p| euclid_m(&qc, features_of(tree.point(p))))
                     }
                     1 => {
                         tree.within(q[0], du, &Shrunk(qc), dc, |p| found.push(p));
-                        Box::new(|p| euclid_m(&qc, &centroid_of(tree.point(p))) - 0.5 * tree.radii_m[p])
+                        Box::new(|p| euclid_m(&qc, features_of(tree.point(p))) - 0.5 * tree.radii_m[p])
                     }
                     _ => {
                         tree.within(q[0], du, &Anywhere, dc, |p| found.push(p));
@@ -484,9 +492,9 @@ mod tests {
         for n in [1, 2, 40, 900] {
             let (tree, _) = KdTree::build(random_points(&mut rng, n));
             for _ in 0..50 {
-                let qc = centroid_of(&random_points(&mut rng, 1)[0].0);
+                let qc = *features_of(&random_points(&mut rng, 1)[0].0);
                 // The "true" distance is the centroid distance; a shrunk bound must still find it.
-                let dist = |p: usize| euclid_m(&qc, &centroid_of(tree.point(p)));
+                let dist = |p: usize| euclid_m(&qc, features_of(tree.point(p)));
                 let expected = (0..tree.len())
                     .map(|p| (dist(p), p))
                     .fold((f64::INFINITY, usize::MAX), |a, b| if b < a { b } else { a });

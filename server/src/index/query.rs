@@ -2,7 +2,9 @@
 //! centroids, the constants by which tree distances bound eq (16) at the
 //! closure's sample count, and what segments report back.
 
-use super::centroid::{magnitude_m, shape_of, CentroidWeights, Shape, TREE_SAMPLES};
+use super::centroid::{
+    magnitude_m, mean_of_groups, shape_of, CentroidWeights, Features, GroupWeights, Shape, TREE_SAMPLES,
+};
 use super::sampled::SampleTable;
 use super::transfer::{ShapeBound, TreeBound};
 use std::sync::LazyLock;
@@ -12,7 +14,7 @@ use swoop_core::maneuver::{ManeuverState, StateDistance};
 /// Built once per process for the default sample count, so a default lookup allocates no tables.
 static TREE_TABLE: LazyLock<SampleTable> =
     LazyLock::new(|| SampleTable::new(TREE_SAMPLES).expect("20 samples get a table"));
-static TREE_WEIGHTS: LazyLock<CentroidWeights> = LazyLock::new(|| CentroidWeights::new(TREE_SAMPLES));
+static TREE_WEIGHTS: LazyLock<GroupWeights> = LazyLock::new(GroupWeights::new);
 static TREE_BOUND: LazyLock<TreeBound> = LazyLock::new(|| TreeBound::new(TREE_SAMPLES));
 
 pub(crate) struct Query<'s> {
@@ -22,8 +24,8 @@ pub(crate) struct Query<'s> {
     /// The closure's sample table, if not the trees' shared one.
     table: Table,
     tree_bound: TreeBound,
-    /// Centroids at [`TREE_SAMPLES`] and at the closure's sample count.
-    tree_centroid_m: [f64; 3],
+    /// Features at [`TREE_SAMPLES`], and the centroid at the closure's sample count.
+    tree_features: Features,
     own_centroid_m: [f64; 3],
     magnitude_m: f64,
 }
@@ -31,9 +33,9 @@ pub(crate) struct Query<'s> {
 impl<'s> Query<'s> {
     pub fn new(state: &'s ManeuverState, closure: &'s Closure) -> Self {
         let shape = shape_of(state);
-        let tree_centroid_m = TREE_WEIGHTS.centroid_m(&shape);
+        let tree_features = TREE_WEIGHTS.features(&shape);
         let (table, tree_bound, own_centroid_m) = if closure.samples.max(2) == TREE_SAMPLES {
-            (Table::Tree, *TREE_BOUND, tree_centroid_m)
+            (Table::Tree, *TREE_BOUND, mean_of_groups(&tree_features))
         } else {
             let own = CentroidWeights::new(closure.samples).centroid_m(&shape);
             let table = SampleTable::new(closure.samples).map_or(Table::None, Table::Own);
@@ -45,7 +47,7 @@ impl<'s> Query<'s> {
             shape,
             table,
             tree_bound,
-            tree_centroid_m,
+            tree_features,
             own_centroid_m,
             magnitude_m: magnitude_m(&shape),
         }
@@ -59,7 +61,7 @@ impl<'s> Query<'s> {
     pub fn shape_bound(&self, segment_magnitude_m: f64) -> ShapeBound {
         ShapeBound::new(
             &self.tree_bound,
-            self.tree_centroid_m,
+            self.tree_features,
             self.own_centroid_m,
             self.magnitude_m.max(segment_magnitude_m),
         )

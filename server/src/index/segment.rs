@@ -15,7 +15,9 @@
 //! (16) (`sampled`), and finally `ManeuverState::distance` itself, the only
 //! distance any answer is decided on.
 
-use super::centroid::{is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, Shape, TREE_SAMPLES};
+use super::centroid::{
+    is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, GroupWeights, Shape, TREE_SAMPLES,
+};
 use super::entry::{Action, SeqLock, Source};
 use super::kdtree::{KdTree, Point};
 use super::qbound::{best_q, Kind, QBounds};
@@ -61,7 +63,7 @@ fn state_of(u_mps: f64, shape: &Shape) -> ManeuverState {
 impl Segment {
     /// The segment over `sources` (ids unique).
     pub fn build(sources: Vec<Source<'_>>) -> Segment {
-        let weights = CentroidWeights::new(TREE_SAMPLES);
+        let (weights, runs) = (CentroidWeights::new(TREE_SAMPLES), GroupWeights::new());
         let mut regular = Vec::with_capacity(sources.len());
         let mut irregular = Vec::new();
         let mut points: Vec<(Point, f64)> = Vec::with_capacity(sources.len());
@@ -74,7 +76,9 @@ impl Segment {
             }
             let shape = shape_of(&state);
             let c = weights.centroid_m(&shape);
-            points.push(([state.entry_speed_mps, c[0], c[1], c[2]], radius_m(&shape, &c)));
+            let f = runs.features(&shape);
+            let point: Point = std::array::from_fn(|k| if k == 0 { state.entry_speed_mps } else { f[k - 1] });
+            points.push((point, radius_m(&shape, &c)));
             shapes_in.push(shape);
             regular.push(source);
         }

@@ -25,7 +25,9 @@
 //! (1) is tight for near states, (2) for far ones (where γ > 1 would
 //! otherwise let in every state within γ times the nearest distance).
 
-use super::centroid::{euclid_m, slack_m, CentroidWeights, TREE_SAMPLES};
+use super::centroid::{
+    euclid_m, group, group_distance_m, mean_of_groups, slack_m, CentroidWeights, Features, GROUPS, TREE_SAMPLES,
+};
 use super::kdtree::{box_distance_m, LowerBound};
 use swoop_core::bezier::bernstein;
 use swoop_core::maneuver::SHAPE_POINTS;
@@ -115,9 +117,19 @@ fn gamma_and_residual(n: usize, target: &[f64; SHAPE_POINTS]) -> Option<(f64, f6
 }
 
 /// Both bounds for one query against one segment, in the tree's terms.
+///
+/// At the trees' own sample count the runs' bound (`centroid::GROUPS`) is
+/// used whole; at any other count the runs' mean (the 20-sample centroid,
+/// and for a box the mean of the runs' boxes, which holds every point's
+/// mean) feeds bounds (1) and (2) above.
 pub(crate) struct ShapeBound {
+    /// The query's features at [`TREE_SAMPLES`], for the runs' bound.
+    tree_features: Features,
+    /// Their mean, the query's centroid at [`TREE_SAMPLES`].
     tree_centroid_m: [f64; 3],
     own_centroid_m: [f64; 3],
+    /// Whether the query samples as the trees do (γ = 1, σ = 0): the runs' bound applies.
+    runs: bool,
     gamma: f64,
     sigma: f64,
     tree_slack_m: f64,
@@ -125,13 +137,15 @@ pub(crate) struct ShapeBound {
 }
 
 impl ShapeBound {
-    /// `tree_centroid_m` / `own_centroid_m`: the query's centroids at 20 and
-    /// at its own sample count; `magnitude_m`: largest |coordinate| of the
-    /// query and the segment.
-    pub fn new(tb: &TreeBound, tree_centroid_m: [f64; 3], own_centroid_m: [f64; 3], magnitude_m: f64) -> Self {
+    /// `tree_features`: the query's features at 20 samples; `own_centroid_m`:
+    /// its centroid at its own sample count; `magnitude_m`: largest
+    /// |coordinate| of the query and the segment.
+    pub fn new(tb: &TreeBound, tree_features: Features, own_centroid_m: [f64; 3], magnitude_m: f64) -> Self {
         Self {
-            tree_centroid_m,
+            tree_centroid_m: mean_of_groups(&tree_features),
+            tree_features,
             own_centroid_m,
+            runs: tb.samples == TREE_SAMPLES,
             gamma: tb.gamma,
             sigma: tb.sigma,
             tree_slack_m: tb.tree_slack_m(magnitude_m),
@@ -154,22 +168,33 @@ impl ShapeBound {
 }
 
 impl LowerBound for ShapeBound {
-    fn of_node(&self, lo: &[f64; 3], hi: &[f64; 3], max_radius_m: f64) -> f64 {
+    fn of_node(&self, lo: &Features, hi: &Features, max_radius_m: f64) -> f64 {
+        if self.runs {
+            let sum: f64 = (0..GROUPS)
+                .map(|g| box_distance_m(&group(&self.tree_features, g), &group(lo, g), &group(hi, g)))
+                .sum();
+            return self.combine(sum / GROUPS as f64, 0.0, max_radius_m);
+        }
+        let (lo, hi) = (mean_of_groups(lo), mean_of_groups(hi));
         let own = if self.sigma == 0.0 {
             0.0
         } else {
-            box_distance_m(&self.own_centroid_m, lo, hi)
+            box_distance_m(&self.own_centroid_m, &lo, &hi)
         };
-        self.combine(box_distance_m(&self.tree_centroid_m, lo, hi), own, max_radius_m)
+        self.combine(box_distance_m(&self.tree_centroid_m, &lo, &hi), own, max_radius_m)
     }
 
-    fn of_point(&self, centroid_m: &[f64; 3], radius_m: f64) -> f64 {
+    fn of_point(&self, features: &Features, radius_m: f64) -> f64 {
+        if self.runs {
+            return self.combine(group_distance_m(&self.tree_features, features), 0.0, radius_m);
+        }
+        let centroid_m = mean_of_groups(features);
         let own = if self.sigma == 0.0 {
             0.0
         } else {
-            euclid_m(&self.own_centroid_m, centroid_m)
+            euclid_m(&self.own_centroid_m, &centroid_m)
         };
-        self.combine(euclid_m(&self.tree_centroid_m, centroid_m), own, radius_m)
+        self.combine(euclid_m(&self.tree_centroid_m, &centroid_m), own, radius_m)
     }
 }
 
@@ -204,7 +229,7 @@ fn solve(mut a: [[f64; SHAPE_POINTS]; SHAPE_POINTS], mut b: [f64; SHAPE_POINTS])
 
 #[cfg(test)]
 mod tests {
-    use super::super::centroid::{euclid_m, magnitude_m, radius_m, shape_of};
+    use super::super::centroid::{euclid_m, magnitude_m, radius_m, shape_of, GroupWeights};
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -295,7 +320,7 @@ mod tests {
     #[test]
     fn the_combined_bound_never_exceeds_the_shape_distance_near_or_far() {
         let mut rng = ChaCha8Rng::seed_from_u64(10);
-        let tree = CentroidWeights::new(TREE_SAMPLES);
+        let (tree, runs) = (CentroidWeights::new(TREE_SAMPLES), GroupWeights::new());
         for k in 0..6000 {
             let n = [0, 2, 3, 4, 5, 7, 10, 20, 33][k % 9];
             let tb = TreeBound::new(n);
@@ -317,13 +342,13 @@ mod tests {
             b.shape_m.iter_mut().for_each(|p| *p += offset + point(small));
             let (sa, sb) = (shape_of(&a), shape_of(&b));
             let magnitude = magnitude_m(&sa).max(magnitude_m(&sb));
-            let bound = ShapeBound::new(&tb, tree.centroid_m(&sa), own.centroid_m(&sa), magnitude);
-            let cb = tree.centroid_m(&sb);
-            let lower = bound.of_point(&cb, radius_m(&sb, &cb));
+            let bound = ShapeBound::new(&tb, runs.features(&sa), own.centroid_m(&sa), magnitude);
+            let (fb, cb) = (runs.features(&sb), tree.centroid_m(&sb));
+            let lower = bound.of_point(&fb, radius_m(&sb, &cb));
             let d = a.distance(&b, n).dlambda_m;
             assert!(lower <= d, "n {n}: {lower} > {d}");
             // The box form is never above the point form for a box around the point.
-            let node = bound.of_node(&cb, &cb, radius_m(&sb, &cb));
+            let node = bound.of_node(&fb, &fb, radius_m(&sb, &cb));
             assert!(node <= lower + 1e-12);
         }
     }
