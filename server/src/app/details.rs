@@ -73,7 +73,7 @@ impl Default for Details {
 }
 
 /// Every answer of `lookups`, alternatives included.
-fn each_answer<'a>(lookups: &'a mut [Lookup], f: &mut impl FnMut(&mut Lookup)) {
+fn each_answer(lookups: &mut [Lookup], f: &mut impl FnMut(&mut Lookup)) {
     for l in lookups.iter_mut() {
         f(l);
         each_answer(&mut l.alternatives, f);

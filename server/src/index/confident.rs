@@ -10,7 +10,7 @@
 
 use super::decide::{eligible_actions, Chosen};
 use super::qbound::Kind;
-use super::query::Query;
+use super::query::{Found, Query};
 use super::segment::Segment;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -87,14 +87,17 @@ impl Ord for Pending {
     }
 }
 
-/// The best `limit` ε-close eligible actions of the segments' trees, best first.
-pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize) -> Vec<Chosen> {
+/// The best `limit` ε-close eligible actions of the segments' trees, best
+/// first; and the nearest of the states whose distance the search computed
+/// (a head start for the nearest-state search when nothing is close).
+pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize) -> (Vec<Chosen>, Option<Found>) {
     let kind = Kind::of(query.closure);
     let mut best = Best {
         limit,
         chosen: Vec::with_capacity(limit + 1),
     };
     let prepared: Vec<_> = segments.iter().map(|s| s.prepare(query)).collect();
+    let mut nearest: Option<Found> = None;
     let mut heap = BinaryHeap::new();
     let push = |heap: &mut BinaryHeap<Pending>, best: &Best, segment: usize, node: u32| {
         let s = &segments[segment];
@@ -129,16 +132,24 @@ pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize)
                 // prunes a little less than it could, never too much.
                 let floor = best.floor();
                 let p = &prepared[segment as usize];
-                s.close_in_leaf(
+                s.measure_leaf(
                     query,
                     p,
                     node,
                     kind,
                     |q| wanted(q, floor),
-                    |i, d| best.offer(s, i, d, kind),
+                    |i, distance| {
+                        let found = Found { id: s.id(i), distance };
+                        if found.is_nearer_than(&nearest) {
+                            nearest = Some(found);
+                        }
+                        if query.is_close(&distance) {
+                            best.offer(s, i, distance, kind);
+                        }
+                    },
                 );
             }
         }
     }
-    best.chosen
+    (best.chosen, nearest)
 }

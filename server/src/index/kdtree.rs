@@ -122,6 +122,11 @@ impl KdTree {
     /// `order[i]` is the input index of the point at tree position `i`, the
     /// position every query reports.
     pub fn build(points: Vec<(Point, f64)>) -> (KdTree, Vec<u32>) {
+        Self::build_on(points, std::thread::available_parallelism().map_or(1, |n| n.get()))
+    }
+
+    /// [`KdTree::build`] on up to `threads` threads (the same tree for any count).
+    fn build_on(points: Vec<(Point, f64)>, threads: usize) -> (KdTree, Vec<u32>) {
         assert!(
             points.len() < NO_CHILD as usize,
             "a segment holds fewer than 2³² points"
@@ -131,9 +136,13 @@ impl KdTree {
             .zip(0..)
             .map(|((point, radius_m), input)| Item { point, radius_m, input })
             .collect();
-        let mut nodes = Vec::with_capacity(2 * items.len() / LEAF_SIZE + 1);
+        let mut nodes = Vec::with_capacity(if items.is_empty() {
+            0
+        } else {
+            subtree_nodes(items.len())
+        });
         if !items.is_empty() {
-            build_node(&mut items, 0, &mut nodes);
+            build_node(&mut items, 0, &mut nodes, 0, threads);
         }
         let mut parents = vec![NO_CHILD; nodes.len()];
         let mut leaf_of = vec![0; items.len()];
@@ -345,10 +354,26 @@ fn widest(lo: &Point, hi: &Point) -> usize {
     (1..DIM).fold(0, |best, k| if spread(k) > spread(best) { k } else { best })
 }
 
-/// Builds the subtree over `items` (tree positions from `start`), returns its node index.
-fn build_node(items: &mut [Item], start: usize, nodes: &mut Vec<Node>) -> u32 {
+/// Subtrees at least this large are built on two threads (their halves at once).
+const PARALLEL_POINTS: usize = 50_000;
+
+/// How many nodes `build_node` makes for `n` points (n ≥ 1).
+fn subtree_nodes(n: usize) -> usize {
+    if n <= LEAF_SIZE {
+        1
+    } else {
+        1 + subtree_nodes(n / 2) + subtree_nodes(n - n / 2)
+    }
+}
+
+/// Builds the subtree over `items` (tree positions from `start`) and
+/// returns its node index: nodes go to `nodes`, whose first is node `base`.
+/// With `threads` > 1 a large subtree builds its right half on its own
+/// thread, into its own vector, appended after the left half (whose node
+/// count is known in advance), so the layout is the sequential one.
+fn build_node(items: &mut [Item], start: usize, nodes: &mut Vec<Node>, base: usize, threads: usize) -> u32 {
     let (lo, hi, max_radius_m) = extent(items);
-    let index = nodes.len() as u32;
+    let index = (base + nodes.len()) as u32;
     nodes.push(Node {
         lo,
         hi,
@@ -360,11 +385,26 @@ fn build_node(items: &mut [Item], start: usize, nodes: &mut Vec<Node>) -> u32 {
     if items.len() > LEAF_SIZE {
         let dim = widest(&lo, &hi);
         let mid = items.len() / 2;
+        let parallel = threads > 1 && items.len() >= PARALLEL_POINTS;
         items.select_nth_unstable_by(mid, |a, b| a.point[dim].total_cmp(&b.point[dim]));
         let (left, right) = items.split_at_mut(mid);
-        let l = build_node(left, start, nodes);
-        let r = build_node(right, start + mid, nodes);
-        nodes[index as usize].children = [l, r];
+        let children = if parallel {
+            let right_base = index as usize + 1 + subtree_nodes(left.len());
+            let mut right_nodes = Vec::with_capacity(subtree_nodes(right.len()));
+            let half = threads / 2;
+            let (l, r) = std::thread::scope(|scope| {
+                let r = scope.spawn(|| build_node(right, start + mid, &mut right_nodes, right_base, half));
+                let l = build_node(left, start, nodes, base, threads - half);
+                (l, r.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+            });
+            nodes.extend(right_nodes);
+            [l, r]
+        } else {
+            let l = build_node(left, start, nodes, base, 1);
+            let r = build_node(right, start + mid, nodes, base, 1);
+            [l, r]
+        };
+        nodes[index as usize - base].children = children;
     }
     index
 }
@@ -437,6 +477,20 @@ mod tests {
         fn of_point(&self, c: &Features, radius_m: f64) -> f64 {
             euclid_m(&self.0, c) - 0.5 * radius_m
         }
+    }
+
+    #[test]
+    fn a_tree_built_on_several_threads_is_the_sequential_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let pts = random_points(&mut rng, 3 * PARALLEL_POINTS + 77);
+        let (one, one_order) = KdTree::build_on(pts.clone(), 1);
+        for threads in [2, 3, 4] {
+            let (many, many_order) = KdTree::build_on(pts.clone(), threads);
+            assert_eq!(many_order, one_order);
+            assert_eq!(format!("{:?}", many.nodes), format!("{:?}", one.nodes));
+            assert_eq!((&many.parents, &many.leaf_of), (&one.parents, &one.leaf_of));
+        }
+        assert_eq!(one.nodes.len(), subtree_nodes(pts.len()));
     }
 
     #[test]

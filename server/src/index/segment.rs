@@ -230,9 +230,11 @@ impl Segment {
     /// Whether tree position `i` may be ε-close, by the cheap bounds alone.
     fn may_be_close_at(&self, query: &Query, prepared: &Prepared, i: usize) -> bool {
         let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
-        // Written with `>` like every test here: a NaN ε rejects nothing.
-        self.tree.point_may_be(i, query.u_mps(), eps_u, &prepared.bound, eps_l)
-            && !(query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m > eps_l)
+        // "Not greater than ε", like every test here: a NaN ε rejects nothing.
+        self.tree.point_may_be(i, query.u_mps(), eps_u, &prepared.bound, eps_l) && {
+            let bound_m = query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m;
+            bound_m.partial_cmp(&eps_l) != Some(std::cmp::Ordering::Greater)
+        }
     }
 
     /// Eq (15)–(16) from the query to regular entry i, as core computes it.
@@ -240,26 +242,24 @@ impl Segment {
         query.distance(&state_of(self.tree.u_mps(i), &self.shapes[i]))
     }
 
-    /// Calls `offer(entry, distance)` for every ε-close entry of the leaf
-    /// `node` whose best eligible Q passes `wanted` (asked before any
-    /// distance is computed).
-    pub fn close_in_leaf(
+    /// Calls `measured(entry, distance)` for every entry of the leaf `node`
+    /// whose best eligible Q passes `wanted` (asked first) and which the
+    /// cheap bounds cannot prove farther than ε: the ones whose distance
+    /// was computed, ε-close or not.
+    pub fn measure_leaf(
         &self,
         query: &Query,
         prepared: &Prepared,
         node: u32,
         kind: Kind,
         wanted: impl Fn(f64) -> bool,
-        mut offer: impl FnMut(usize, StateDistance),
+        mut measured: impl FnMut(usize, StateDistance),
     ) {
         for i in self.tree.positions(node) {
             if !wanted(self.q_bounds.point(i, kind)) || !self.may_be_close_at(query, prepared, i) {
                 continue;
             }
-            let distance = self.distance_at(query, i);
-            if query.is_close(&distance) {
-                offer(i, distance);
-            }
+            measured(i, self.distance_at(query, i));
         }
     }
 

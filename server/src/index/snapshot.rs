@@ -118,14 +118,15 @@ impl Snapshot {
         }
         let query = Query::new(state, closure);
         if self.irregular_count == 0 && self.segments.iter().all(|s| s.nan_q_count() == 0) {
-            let mut chosen = best_close(&self.segments, &query, alternatives + 1).into_iter();
+            let (chosen, seen) = best_close(&self.segments, &query, alternatives + 1);
+            let mut chosen = chosen.into_iter();
             return match chosen.next() {
                 Some(first) => {
                     let mut lookup = first.into_lookup();
                     lookup.alternatives = chosen.map(|c| c.into_lookup()).collect();
                     lookup
                 }
-                None => not_confident(self.nearest(&query)),
+                None => not_confident(self.nearest_from(&query, seen)),
             };
         }
         // Irregular states and NaN Q values have no place in the bounds'
@@ -150,7 +151,14 @@ impl Snapshot {
     /// The nearest entry by shape distance, first by id on ties, as core's
     /// scan finds it.
     fn nearest(&self, query: &Query) -> Option<Found> {
-        let mut best = None;
+        self.nearest_from(query, None)
+    }
+
+    /// [`Snapshot::nearest`], starting from a state already measured (any
+    /// stored state and its true distance: the search then skips every
+    /// state farther than it, and still finds ties by id).
+    fn nearest_from(&self, query: &Query, start: Option<Found>) -> Option<Found> {
+        let mut best = start;
         for segment in &self.segments {
             segment.improve_nearest(query, &mut best);
         }

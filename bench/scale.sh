@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# The scale issue's service figures against the release server on loopback:
+# a 1,000,000-maneuver clustered library imported and exported (streamed),
+# the index built at start and the server's memory with it loaded, and
+# `swoop bench lookup` sequential, closed loop and open loop (5,000/s for
+# 30 s, idle and with a training job running), then the closed loop on a
+# 32-maneuver library for comparison. Prints what BENCHMARKS.md records.
+#
+#   cargo build --release --workspace --locked --bins && bash bench/scale.sh
+#
+# MANEUVERS (1,000,000) and DISTRIBUTION (clustered) override the library.
+# Needs curl and python3. The load generator shares the 2 cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+MANEUVERS=${MANEUVERS:-1000000}
+DISTRIBUTION=${DISTRIBUTION:-clustered}
+BIN=target/release/swoop-server
+CLI=target/release/swoop
+WORK=$(mktemp -d -t swoop-scale-XXXXXX)
+PID=
+stop() { if [ -n "$PID" ]; then kill -TERM "$PID" 2>/dev/null || true; wait "$PID" 2>/dev/null || true; PID=; fi; }
+trap 'stop; rm -rf "$WORK"' EXIT
+
+# start [fresh]: a server on ports 0 (a fresh database with `fresh`); sets
+# HTTP, GRPC, PID and READY_S (seconds from exec to listening).
+start() {
+  stop
+  [ "${1:-}" = fresh ] && rm -f "$WORK"/swoop.db*
+  : >"$WORK/out"
+  local t0
+  t0=$(date +%s.%N)
+  "$BIN" --database "sqlite://$WORK/swoop.db" --grpc-addr 127.0.0.1:0 --http-addr 127.0.0.1:0 \
+    --workers 1 --max-queue-wait-s 1 >"$WORK/out" 2>"$WORK/log" &
+  PID=$!
+  HTTP=
+  for _ in $(seq 1 3000); do
+    HTTP=$(sed -n 's/^swoop-server listening .*http=\([^ ]*\).*$/\1/p' "$WORK/out")
+    GRPC=$(sed -n 's/^swoop-server listening grpc=\([^ ]*\).*$/\1/p' "$WORK/out")
+    [ -n "$HTTP" ] && break
+    sleep 0.05
+  done
+  [ -n "$HTTP" ] || { cat "$WORK/log" >&2; exit 1; }
+  READY_S=$(python3 -c "import time; print(f'{time.time() - $t0:.2f}')")
+}
+rss_mib() { awk '/^VmRSS/ {printf "%d", $2 / 1024}' "/proc/$PID/status"; }
+hwm_mib() { awk '/^VmHWM/ {printf "%d", $2 / 1024}' "/proc/$PID/status"; }
+timed() { local t0; t0=$(date +%s.%N); "$@" >/dev/null; python3 -c "import time; print(f'{time.time() - $t0:.1f} s')"; }
+bench() { "$CLI" bench lookup --server "http://$GRPC" --states "$WORK/library.json" --shuffle --reach-eps 3 --json "$@" |
+  python3 -c 'import json,sys; r=json.load(sys.stdin); l=r["latency_ms"]
+print(f"{r[\"achieved_rate_per_s\"]:.0f}/s, p50 {l[\"p50\"]} ms, p90 {l[\"p90\"]} ms, p99 {l[\"p99\"]} ms, p99.9 {l[\"p999\"]} ms, max {l[\"max\"]} ms, {r[\"ok\"]} ok, errors {r[\"errors\"]}, {r[\"confident\"]} confident")'; }
+
+echo "== machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u '+%F %H:%M') UTC, commit $(git rev-parse --short HEAD)"
+echo "== synth: $MANEUVERS $DISTRIBUTION maneuvers: $(timed "$CLI" library synth --maneuvers "$MANEUVERS" --distribution "$DISTRIBUTION" --seed 1 --out "$WORK/library.json"), $(du -m "$WORK/library.json" | cut -f1) MB"
+start fresh
+echo "== import (swoop library import, streamed gRPC): $(timed "$CLI" library import --server "http://$GRPC" "$WORK/library.json"); server RSS $(rss_mib) MiB, peak $(hwm_mib) MiB"
+echo "== export (swoop library export): $(timed "$CLI" library export --server "http://$GRPC" "$WORK/export.json"); identical: $(cmp -s "$WORK/library.json" "$WORK/export.json" && echo yes || echo NO)"
+rm -f "$WORK/export.json"
+start
+echo "== restart with the library: listening after $READY_S s; RSS $(rss_mib) MiB, peak $(hwm_mib) MiB"
+grep -o 'state index loaded[^"]*' "$WORK/log" | head -1 || true
+echo "== sequential, one connection, 5,000 lookups: $(bench --sequential 5000)"
+echo "== closed loop, 64 in flight over 4 connections, 300,000 lookups: $(bench --concurrency 64 --requests 300000)"
+echo "== open loop, 5,000/s for 30 s: $(bench --rate 5000 --duration 30)"
+curl -fsS "http://$HTTP/v1/jobs" -H 'Content-Type: application/json' -d '{"spec": {"catalog": "standard"}}' >/dev/null
+sleep 2
+echo "== open loop, 5,000/s for 30 s, a training job running: $(bench --rate 5000 --duration 30)"
+echo "   job: $(curl -fsS "http://$HTTP/v1/jobs" | python3 -c 'import json,sys; j=json.load(sys.stdin)["items"][0]; print(j.get("state"), j.get("progress"))' || echo unknown)"
+"$CLI" library synth --maneuvers 32 --distribution "$DISTRIBUTION" --seed 1 --out "$WORK/small.json" >/dev/null
+start fresh
+"$CLI" library import --server "http://$GRPC" "$WORK/small.json" >/dev/null
+cp "$WORK/small.json" "$WORK/library.json"
+echo "== closed loop on 32 maneuvers, 64 in flight, 300,000 lookups: $(bench --concurrency 64 --requests 300000)"
