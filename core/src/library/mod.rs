@@ -25,7 +25,9 @@ use crate::primitive::Primitive;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+mod reader;
 mod writer;
+pub use reader::{read_maneuvers, ReadError, ReadOptions};
 pub use writer::LibraryWriter;
 
 pub mod synth;
@@ -158,30 +160,9 @@ impl Library {
             origin: origin.into(),
             message,
         };
-        if file.format != FORMAT {
-            return Err(invalid(format!(
-                "field `format` must be \"{FORMAT}\", got \"{}\"",
-                file.format
-            )));
-        }
-        if file.version != VERSION {
-            return Err(invalid(format!(
-                "field `version`: this build reads version {VERSION}, got {}",
-                file.version
-            )));
-        }
+        check_header(&file.format, file.version).map_err(invalid)?;
         for (i, m) in file.maneuvers.iter().enumerate() {
-            if !m.state.is_finite() {
-                return Err(invalid(format!("maneuvers[{i}].state must be finite")));
-            }
-            for (j, a) in m.actions.iter().enumerate() {
-                a.primitive
-                    .validate()
-                    .map_err(|e| invalid(format!("maneuvers[{i}].actions[{j}]: {e}")))?;
-                if !a.q.is_finite() {
-                    return Err(invalid(format!("maneuvers[{i}].actions[{j}].q must be finite")));
-                }
-            }
+            check_maneuver(i, m).map_err(invalid)?;
         }
         Ok(Library {
             maneuvers: file.maneuvers,
@@ -202,6 +183,36 @@ impl Library {
             source,
         })
     }
+}
+
+/// The file's format and version are ones this build reads; the message otherwise.
+fn check_header(format: &str, version: u32) -> Result<(), String> {
+    if format != FORMAT {
+        return Err(format!("field `format` must be \"{FORMAT}\", got \"{format}\""));
+    }
+    if version != VERSION {
+        return Err(format!(
+            "field `version`: this build reads version {VERSION}, got {version}"
+        ));
+    }
+    Ok(())
+}
+
+/// The file's maneuver at position `i` holds only what a library may: a
+/// finite state, valid primitives, finite Q values; the message otherwise.
+fn check_maneuver(i: usize, m: &LearnedManeuver) -> Result<(), String> {
+    if !m.state.is_finite() {
+        return Err(format!("maneuvers[{i}].state must be finite"));
+    }
+    for (j, a) in m.actions.iter().enumerate() {
+        a.primitive
+            .validate()
+            .map_err(|e| format!("maneuvers[{i}].actions[{j}]: {e}"))?;
+        if !a.q.is_finite() {
+            return Err(format!("maneuvers[{i}].actions[{j}].q must be finite"));
+        }
+    }
+    Ok(())
 }
 
 /// A stored action (maneuver position, action position) and its state's distance.
