@@ -1,6 +1,7 @@
 //! Maneuvers and their primitives: writes (import, a training job's result,
 //! a reported outcome) and the reads behind the library endpoints.
 
+use super::import::ImportBatch;
 use super::rows::{primitive_of, profile_to_text, shape_to_text, state_of};
 use super::time::now_rfc3339;
 use super::{Store, StoreError, StoreResult};
@@ -141,47 +142,14 @@ impl Store {
     /// distinct turns of one course can share a state, and a library's own
     /// repeats are its content.
     pub async fn import(&self, library: &Library, replace: bool) -> StoreResult<Imported> {
-        let mut tx = self.write.begin().await?;
-        if replace {
-            sqlx::query("DELETE FROM primitives").execute(&mut *tx).await?;
-            sqlx::query("DELETE FROM maneuver_space").execute(&mut *tx).await?;
-            sqlx::query("DELETE FROM maneuvers").execute(&mut *tx).await?;
-        }
-        let held_before: i64 = sqlx::query_scalar("SELECT coalesce(max(id), 0) FROM maneuvers")
-            .fetch_one(&mut *tx)
-            .await?;
-        let mut out = Imported {
-            stored: Vec::with_capacity(library.maneuvers.len()),
-            ids: Vec::with_capacity(library.maneuvers.len()),
-            duplicates: Vec::new(),
-        };
-        for (at, learned) in library.maneuvers.iter().enumerate() {
-            if held_before > 0 {
-                let existing: Option<i64> = sqlx::query_scalar(
-                    "SELECT id FROM maneuvers WHERE entry_speed_mps = ? AND shape_m = ? AND label = ? AND id <= ? \
-                     ORDER BY id LIMIT 1",
-                )
-                .bind(learned.state.entry_speed_mps)
-                .bind(shape_to_text(&learned.state.shape_m))
-                .bind(&learned.label)
-                .bind(held_before)
-                .fetch_optional(&mut *tx)
-                .await?;
-                if let Some(id) = existing {
-                    out.ids.push(id);
-                    out.duplicates.push(at);
-                    continue;
-                }
-            }
-            let new = NewManeuver { learned, job: None };
-            let stored = insert_maneuver(&mut tx, &new)
-                .await?
-                .expect("a maneuver without a job item always inserts");
-            out.ids.push(stored.id);
-            out.stored.push(stored);
-        }
+        let mut tx = self.begin_import(replace).await?;
+        let written = tx.write(ImportBatch::new(library.maneuvers.clone())).await?;
         tx.commit().await?;
-        Ok(out)
+        Ok(Imported {
+            duplicates: written.duplicates,
+            ids: written.ids,
+            stored: written.stored,
+        })
     }
 
     pub async fn get_maneuver(&self, id: i64) -> StoreResult<Option<ManeuverRecord>> {

@@ -6,11 +6,15 @@
 //! SQLite's lock, and no caller ever sees SQLITE_BUSY; readers use their own
 //! pool and, under WAL, never block the writer nor wait for it.
 
+mod export;
+mod import;
 mod jobs;
 mod maneuvers;
 mod rows;
 pub mod time;
 
+pub use export::ExportPage;
+pub use import::{BatchWritten, ImportBatch, ImportTx};
 pub use jobs::{ClaimedJob, ItemCommit, JobListFilter};
 pub use maneuvers::{Imported, ManeuverFilter, NewManeuver};
 
