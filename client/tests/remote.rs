@@ -137,7 +137,7 @@ fn train_list_show_export_import_fly_and_compare_through_a_server() {
     ]));
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&exported).unwrap());
-    // A file that is not a library is refused before it reaches the server.
+    // A file that is not a library is refused by the server with core's message.
     let bad = dir.path().join("bad.json");
     std::fs::write(&bad, "{\"format\": 1}").unwrap();
     assert_one_line_error(

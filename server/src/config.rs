@@ -86,7 +86,8 @@ pub struct Args {
     /// Job watch streams open at once (default 256).
     #[arg(long, env = "SWOOP_MAX_WATCH_STREAMS")]
     pub max_watch_streams: Option<usize>,
-    /// Largest imported library, REST body or gRPC message, in bytes (default 268435456).
+    /// Largest imported library in bytes, streamed (REST body, gRPC ImportLibraryStream); a unary
+    /// gRPC ImportLibrary message is also held to 256 MiB (default 17179869184, 16 GiB).
     #[arg(long, env = "SWOOP_MAX_IMPORT_BYTES")]
     pub max_import_bytes: Option<usize>,
 }
@@ -184,7 +185,7 @@ impl Args {
             self.max_import_bytes.or(file.max_import_bytes),
             body.import_bytes,
             1024,
-            4 << 30,
+            1 << 40,
         )?;
         let limits = Limits {
             body,

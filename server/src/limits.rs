@@ -13,9 +13,21 @@ pub struct BodyLimits {
     pub batch_bytes: usize,
     /// A plan with an inline obstacle world.
     pub plan_bytes: usize,
-    /// An imported library file.
+    /// An imported library file, whole: a streamed REST body or gRPC
+    /// `ImportLibraryStream` (a unary `ImportLibrary` message is also held
+    /// to [`MAX_LIBRARY_MESSAGE_BYTES`]). A cap, not a buffer: the file is
+    /// never held, but one import is one transaction and its disk.
     pub import_bytes: usize,
 }
+
+/// Largest single gRPC message of a whole library (unary `ImportLibrary`,
+/// `ExportLibrary`): tonic holds a message whole, so this bounds memory.
+pub const MAX_LIBRARY_MESSAGE_BYTES: usize = 256 * 1024 * 1024;
+/// Largest message of a streamed import (a chunk); clients send ~1 MiB.
+pub const MAX_CHUNK_MESSAGE_BYTES: usize = 16 * 1024 * 1024;
+/// Default cap of an imported library: 16 GiB, about seven million
+/// maneuvers, far past any fleet's library, still a bound on one transaction.
+pub const DEFAULT_IMPORT_BYTES: usize = 16 << 30;
 
 impl Default for BodyLimits {
     fn default() -> Self {
@@ -23,7 +35,7 @@ impl Default for BodyLimits {
             small_bytes: 64 * 1024,
             batch_bytes: 8 * 1024 * 1024,
             plan_bytes: 1024 * 1024,
-            import_bytes: 256 * 1024 * 1024,
+            import_bytes: DEFAULT_IMPORT_BYTES,
         }
     }
 }
@@ -39,10 +51,24 @@ impl BodyLimits {
         }
     }
 
-    /// The limit of one gRPC request message by method path.
+    /// A whole library in one gRPC message: the import cap, within tonic's bound.
+    pub fn library_message_bytes(&self) -> usize {
+        self.import_bytes.min(MAX_LIBRARY_MESSAGE_BYTES)
+    }
+
+    /// The largest message any library method decodes or encodes (the
+    /// service-wide bound; the guard holds each method to its own).
+    pub fn library_service_message_bytes(&self) -> usize {
+        self.library_message_bytes().max(MAX_CHUNK_MESSAGE_BYTES)
+    }
+
+    /// The limit of a gRPC request by method path: one message, or for the
+    /// streamed import all of its messages (the cap plus their framing; the
+    /// import counts the file's bytes against the cap itself).
     pub fn grpc(&self, path: &str) -> usize {
         match path.rsplit('/').next() {
-            Some("ImportLibrary") => self.import_bytes,
+            Some("ImportLibraryStream") => self.import_bytes.saturating_add(self.import_bytes / 64 + 64 * 1024),
+            Some("ImportLibrary") => self.library_message_bytes(),
             Some("BatchLookup") => self.batch_bytes,
             Some("Plan") => self.plan_bytes,
             _ => self.small_bytes,
@@ -109,7 +135,9 @@ impl Limits {
     pub fn timeout_of(&self, route_or_rpc: &str) -> Duration {
         let transfer = route_or_rpc.starts_with("/v1/library/")
             || route_or_rpc.ends_with("/ImportLibrary")
-            || route_or_rpc.ends_with("/ExportLibrary");
+            || route_or_rpc.ends_with("/ExportLibrary")
+            || route_or_rpc.ends_with("/ImportLibraryStream")
+            || route_or_rpc.ends_with("/ExportLibraryStream");
         if transfer {
             self.transfer_timeout
         } else {

@@ -9,6 +9,7 @@ use crate::model::{JobSpec, Range, TrainingTarget};
 use crate::rest::schema;
 use serde::Deserialize;
 use swoop_core::course::BUILTIN;
+use swoop_core::learning::LearnedManeuver;
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::{ManeuverState, SHAPE_POINTS};
 use swoop_core::Vector3;
@@ -153,19 +154,7 @@ impl ImportInput {
             },
         };
         for (i, m) in library.maneuvers.iter().enumerate() {
-            check_state(&format!("maneuvers[{i}].state"), &m.state)
-                .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
-            for (j, a) in m.actions.iter().enumerate() {
-                if a.visits > MAX_VISITS {
-                    return Err(AppError::invalid(
-                        "library_json",
-                        format!(
-                            "maneuvers[{i}].actions[{j}].visits: at most {MAX_VISITS}, got {}",
-                            a.visits
-                        ),
-                    ));
-                }
-            }
+            check_imported(i, m)?;
         }
         Ok(library)
     }
@@ -377,6 +366,26 @@ pub mod whole {
 }
 
 // ---- validation ----
+
+/// What the server holds an imported maneuver (at position `i` of its
+/// file) to beyond core's checks: a state within the bounds a lookup's state
+/// must keep, and visits the store can hold; the error names `library_json`.
+pub fn check_imported(i: usize, m: &LearnedManeuver) -> AppResult<()> {
+    check_state(&format!("maneuvers[{i}].state"), &m.state)
+        .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+    for (j, a) in m.actions.iter().enumerate() {
+        if a.visits > MAX_VISITS {
+            return Err(AppError::invalid(
+                "library_json",
+                format!(
+                    "maneuvers[{i}].actions[{j}].visits: at most {MAX_VISITS}, got {}",
+                    a.visits
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
 
 pub fn finite(field: &str, v: f64) -> AppResult<f64> {
     if v.is_finite() {

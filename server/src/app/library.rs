@@ -147,17 +147,7 @@ impl App {
         let library = req.library()?;
         let _writes = self.library_writes.lock().await;
         if req.replace {
-            // A running job would write its next result into the replaced
-            // library: refuse, and say which jobs are in the way. Held under `library_writes`,
-            // a worker cannot commit in between.
-            let busy = self.store.running_job_ids().await?;
-            if !busy.is_empty() {
-                let ids: Vec<String> = busy.iter().map(|id| id.to_string()).collect();
-                return Err(AppError::Conflict(format!(
-                    "cannot replace the library while jobs are running (jobs {}); cancel them or wait until they end",
-                    ids.join(", ")
-                )));
-            }
+            self.refuse_replace_while_jobs_run().await?;
         }
         let imported = self.store.import(&library, req.replace).await?;
         let summary = ImportSummary {

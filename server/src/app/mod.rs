@@ -2,7 +2,10 @@
 //! (`grpc`, `rest`) only translate requests into the `input` types and the
 //! answers and errors back.
 
+mod chunks;
 pub mod error;
+mod export;
+mod import;
 pub mod input;
 mod jobs;
 mod library;
@@ -10,6 +13,7 @@ mod planner;
 mod saturation;
 
 pub use error::{AppError, AppResult};
+pub use export::{ExportChunk, ExportTotals};
 pub use library::{ImportSummary, LookupAnswer};
 pub use planner::{world_course, PlanAnswer, PlannedTurnAnswer, TrajectoryPoint};
 

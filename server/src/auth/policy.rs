@@ -58,7 +58,10 @@ pub fn grpc_access(path: &str) -> Access {
         | ("swoop.v1.TrainingService", "GetJob" | "ListJobs" | "WatchJob") => Access::Needs(Reader),
         ("swoop.v1.LibraryService", "Lookup" | "BatchLookup" | "ReportOutcome")
         | ("swoop.v1.PlannerService", "Plan") => Access::Needs(Vehicle),
-        ("swoop.v1.LibraryService", "ExportLibrary" | "ImportLibrary")
+        (
+            "swoop.v1.LibraryService",
+            "ExportLibrary" | "ImportLibrary" | "ExportLibraryStream" | "ImportLibraryStream",
+        )
         | ("swoop.v1.TrainingService", "SubmitJob" | "CancelJob") => Access::Needs(Operator),
         _ => Access::Needs(Reader),
     }
@@ -76,7 +79,7 @@ pub fn rest_mutates(method: &str, route: &str) -> bool {
 pub fn grpc_mutates(path: &str) -> bool {
     matches!(
         path.rsplit('/').next(),
-        Some("ImportLibrary" | "ReportOutcome" | "SubmitJob" | "CancelJob")
+        Some("ImportLibrary" | "ImportLibraryStream" | "ReportOutcome" | "SubmitJob" | "CancelJob")
     )
 }
 

@@ -48,15 +48,16 @@ async fn routes(app: Arc<App>) -> anyhow::Result<Routes> {
     routes
         .add_service(
             // The service-wide bound is its largest method's (ImportLibrary;
-            // an export answers as large); the guard holds each method to its own.
+            // an export answers as large; a stream's chunks are smaller);
+            // the guard holds each method to its own.
             pb::library_service_server::LibraryServiceServer::new(api.clone())
-                .max_decoding_message_size(body.import_bytes)
-                .max_encoding_message_size(body.import_bytes),
+                .max_decoding_message_size(body.library_service_message_bytes())
+                .max_encoding_message_size(body.library_service_message_bytes()),
         )
         .add_service(
             pb::planner_service_server::PlannerServiceServer::new(api.clone())
                 .max_decoding_message_size(body.plan_bytes)
-                .max_encoding_message_size(body.import_bytes),
+                .max_encoding_message_size(body.library_service_message_bytes()),
         )
         .add_service(
             pb::training_service_server::TrainingServiceServer::new(api).max_decoding_message_size(body.small_bytes),

@@ -6,7 +6,8 @@ use crate::app::input::{
     BatchLookupInput, ImportInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput, PlanInput,
     ReportOutcomeInput, SubmitJobInput,
 };
-use crate::app::App;
+use crate::app::{App, AppError, ExportChunk};
+use bytes::Bytes;
 use futures::{Stream, StreamExt};
 use std::pin::Pin;
 use std::sync::Arc;
@@ -112,6 +113,44 @@ impl pb::library_service_server::LibraryService for Api {
         }))
     }
 
+    type ExportLibraryStreamStream = ChunkStream;
+
+    async fn export_library_stream(&self, _req: Request<pb::ExportLibraryRequest>) -> Reply<ChunkStream> {
+        let chunks = tokio_stream::wrappers::ReceiverStream::new(self.app.export_stream());
+        let stream = chunks.map(|r| r.map(|c| library_chunk_out(&c)).map_err(status));
+        Ok(Response::new(Box::pin(stream)))
+    }
+
+    async fn import_library_stream(
+        &self,
+        req: Request<tonic::Streaming<pb::ImportLibraryChunk>>,
+    ) -> Reply<pb::ImportLibraryResponse> {
+        let mut messages = req.into_inner();
+        // `replace` comes with the first message; an empty stream is an empty file.
+        let first = messages.message().await.map_err(|e| status(stream_error(e)))?;
+        let replace = first.as_ref().is_some_and(|m| m.replace);
+        let head = futures::stream::iter(first.map(|m| Ok(Bytes::from(m.data))));
+        let rest = messages.map(move |m| match m {
+            Ok(m) if m.replace != replace => Err(AppError::invalid(
+                "replace",
+                "only the stream's first message sets replace; a later one differs",
+            )),
+            Ok(m) => Ok(Bytes::from(m.data)),
+            Err(e) => Err(stream_error(e)),
+        });
+        let s = self
+            .app
+            .import_stream(Box::pin(head.chain(rest)), replace)
+            .await
+            .map_err(status)?;
+        Ok(Response::new(pb::ImportLibraryResponse {
+            maneuvers: s.maneuvers,
+            primitives: s.primitives,
+            maneuver_ids: s.maneuver_ids,
+            duplicates: s.duplicates,
+        }))
+    }
+
     async fn report_outcome(&self, req: Request<pb::ReportOutcomeRequest>) -> Reply<pb::ReportOutcomeResponse> {
         let r = req.into_inner();
         let input = ReportOutcomeInput {
@@ -145,6 +184,32 @@ impl pb::planner_service_server::PlannerService for Api {
         };
         let plan = self.app.plan(input).await.map_err(status)?;
         Ok(Response::new(plan_out(&plan)))
+    }
+}
+
+type ChunkStream = Pin<Box<dyn Stream<Item = Result<pb::LibraryChunk, Status>> + Send + 'static>>;
+
+/// A streamed request that broke: over the method's limit (the guard's
+/// count) stays RESOURCE_EXHAUSTED, anything else is bad input.
+fn stream_error(e: Status) -> AppError {
+    if e.code() == tonic::Code::ResourceExhausted {
+        AppError::TooLarge {
+            field: "body".into(),
+            message: e.message().to_string(),
+        }
+    } else {
+        AppError::invalid("body", format!("cannot read the request stream: {}", e.message()))
+    }
+}
+
+fn library_chunk_out(c: &ExportChunk) -> pb::LibraryChunk {
+    pb::LibraryChunk {
+        data: c.bytes.to_vec(),
+        totals: c.totals.map(|t| pb::ExportTotals {
+            maneuvers: t.maneuvers,
+            primitives: t.primitives,
+            bytes: t.bytes,
+        }),
     }
 }
 

@@ -2,11 +2,11 @@
 //! calls the same function gRPC calls, and answers with the record as JSON.
 
 use super::error::{ApiError, ApiResult};
-use super::extract::{Body, Query, RawBody};
+use super::extract::{Body, Query};
 use super::schema::{self, JobEvent, LibraryFile, LibraryFileInput};
 use crate::app::input::{
-    BatchLookupInput, ImportInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput, PlanInput,
-    RangeInput, ReportOutcomeInput, SubmitJobInput,
+    BatchLookupInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput, PlanInput, RangeInput,
+    ReportOutcomeInput, SubmitJobInput,
 };
 use crate::app::{App, AppError, LookupAnswer, PlanAnswer};
 use crate::model::{JobRecord, LibraryStats, ManeuverRecord, PrimitiveRecord};
@@ -372,11 +372,24 @@ pub async fn job_events(
 }
 
 /// Export the whole library file
+///
+/// Streamed (chunked) as it is read from one snapshot of the store, byte for
+/// byte the file `Library::to_json` gives; a failure midway breaks the
+/// response off, so a cut file is never taken for a whole one.
 #[utoipa::path(get, path = "/v1/library/export", operation_id = "exportLibrary", tag = TAG_LIBRARY,
     responses((status = 200, description = "The library file of everything stored.", body = LibraryFile,
         headers(("Content-Disposition" = String, description = "`attachment; filename=\"library.swooplib.json\"`.")))))]
 pub async fn export(State(app): AppState) -> ApiResult<Response> {
-    let file = app.export().await?;
+    let mut chunks = app.export_stream();
+    // A failure before the first byte is still a JSON error with its status.
+    let first = match chunks.recv().await {
+        Some(first) => first?,
+        None => return Err(AppError::Internal("the export ended before its first byte".into()).into()),
+    };
+    let rest = tokio_stream::wrappers::ReceiverStream::new(chunks);
+    let body = futures::stream::iter([Ok(first)])
+        .chain(rest)
+        .map(|chunk| chunk.map(|c| c.bytes).map_err(std::io::Error::other));
     Ok((
         [
             (header::CONTENT_TYPE, "application/json"),
@@ -385,7 +398,7 @@ pub async fn export(State(app): AppState) -> ApiResult<Response> {
                 "attachment; filename=\"library.swooplib.json\"",
             ),
         ],
-        file,
+        axum::body::Body::from_stream(body),
     )
         .into_response())
 }
@@ -418,8 +431,10 @@ pub struct ImportAnswer {
 
 /// Import a library file
 ///
-/// The body is the library file itself (as export gives it). It lands
-/// whole or not at all.
+/// The body is the library file itself (as export gives it), read as it
+/// streams in, parsed and checked maneuver by maneuver, never held whole
+/// (so files of any size up to `--max-import-bytes` land). It lands whole or
+/// not at all: nothing is committed before the whole body parsed and passed.
 #[utoipa::path(post, path = "/v1/library/import", operation_id = "importLibrary", tag = TAG_LIBRARY,
     params(ImportQuery),
     request_body = LibraryFileInput,
@@ -427,22 +442,33 @@ pub struct ImportAnswer {
 pub async fn import(
     State(app): AppState,
     Query(q): Query<ImportQuery>,
-    RawBody(body): RawBody,
+    body: axum::body::Body,
 ) -> ApiResult<Json<ImportAnswer>> {
-    let library_json = String::from_utf8(body.to_vec())
-        .map_err(|e| AppError::invalid("library_json", format!("the library file is not UTF-8: {e}")))?;
-    let s = app
-        .import(&ImportInput {
-            library_json,
-            replace: q.replace,
-        })
-        .await?;
+    let chunks = body.into_data_stream().map(|r| r.map_err(body_error));
+    let s = app.import_stream(chunks, q.replace).await?;
     Ok(Json(ImportAnswer {
         maneuvers: s.maneuvers,
         primitives: s.primitives,
         duplicates: s.duplicates,
         maneuver_ids: s.maneuver_ids,
     }))
+}
+
+/// A body that could not be read: over the route's limit (counted by the
+/// guard as it arrives) is a 413, anything else a 400 saying why.
+fn body_error(e: axum::Error) -> AppError {
+    let inner = e.into_inner();
+    let mut source: Option<&(dyn std::error::Error + 'static)> = Some(inner.as_ref());
+    while let Some(s) = source {
+        if s.is::<http_body_util::LengthLimitError>() {
+            return AppError::TooLarge {
+                field: "body".into(),
+                message: "the body is over this route's limit".into(),
+            };
+        }
+        source = s.source();
+    }
+    AppError::invalid("body", format!("cannot read the request body: {inner}"))
 }
 
 /// Liveness

@@ -1,21 +1,22 @@
 //! `swoop library export FILE` / `import FILE`: the whole library as the
-//! portable swoop-library file, byte for byte as the server writes it.
+//! portable swoop-library file, byte for byte as the server writes it,
+//! streamed both ways (never the whole file in memory).
 
 use crate::output::{emit, emit_json};
 use crate::remote::Remote;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use serde::Serialize;
+use std::io::{Read, Write};
 use std::path::Path;
-use swoop_core::library::Library;
 use swoop_proto::v1 as pb;
 
 #[derive(Serialize)]
 struct ExportView {
     server: String,
     file: String,
-    bytes: usize,
-    maneuvers: usize,
-    primitives: usize,
+    bytes: u64,
+    maneuvers: u64,
+    primitives: u64,
 }
 
 #[derive(Serialize)]
@@ -32,23 +33,63 @@ struct ImportView {
     maneuver_ids: Vec<i64>,
 }
 
+/// Bytes per message of a streamed import: far below any message limit.
+const IMPORT_CHUNK_BYTES: usize = 1024 * 1024;
+/// Chunks read ahead of the network.
+const CHUNKS_AHEAD: usize = 4;
+
+/// Writes the export stream to a temporary file beside `file` as it
+/// arrives, renamed to `file` once the whole file came (a failure leaves no
+/// half file); the counts come with the stream's last chunk.
 pub async fn export(remote: &Remote, file: &Path, json: bool) -> Result<()> {
-    let text = remote
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut out = tempfile::Builder::new()
+        .prefix(".swoop-export-")
+        .tempfile_in(dir)
+        .with_context(|| format!("cannot write library {}", file.display()))?;
+    let mut stream = remote
         .library()
-        .export_library(pb::ExportLibraryRequest {})
+        .export_library_stream(pb::ExportLibraryRequest {})
         .await
         .map_err(|e| remote.error(e))?
-        .into_inner()
-        .library_json;
-    // Counted from the file itself; it also checks what the server sent loads.
-    let library = Library::from_json(&text, &format!("exported by {}", remote.url()))?;
-    std::fs::write(file, &text).with_context(|| format!("cannot write library {}", file.display()))?;
+        .into_inner();
+    let mut bytes = 0u64;
+    let mut totals = None;
+    while let Some(chunk) = stream.message().await.map_err(|e| remote.error(e))? {
+        out.write_all(&chunk.data)
+            .with_context(|| format!("cannot write library {}", file.display()))?;
+        bytes += chunk.data.len() as u64;
+        if chunk.totals.is_some() {
+            totals = chunk.totals;
+        }
+    }
+    let Some(totals) = totals else {
+        bail!(
+            "the export from {} ended before its last chunk: nothing written",
+            remote.url()
+        );
+    };
+    if totals.bytes != bytes {
+        bail!(
+            "the export from {} carried {bytes} bytes, its last chunk says {}: nothing written",
+            remote.url(),
+            totals.bytes
+        );
+    }
+    out.as_file()
+        .sync_all()
+        .with_context(|| format!("cannot write library {}", file.display()))?;
+    out.persist(file)
+        .with_context(|| format!("cannot write library {}", file.display()))?;
     let view = ExportView {
         server: remote.url().to_string(),
         file: file.display().to_string(),
-        bytes: text.len(),
-        maneuvers: library.maneuvers.len(),
-        primitives: library.primitive_count(),
+        bytes,
+        maneuvers: totals.maneuvers,
+        primitives: totals.primitives,
     };
     if json {
         return emit_json(&view);
@@ -60,19 +101,50 @@ pub async fn export(remote: &Remote, file: &Path, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// Streams the file from disk in chunks (read on a blocking thread); the
+/// server parses and checks it as it arrives, so a bad file gets its message.
 pub async fn import(remote: &Remote, file: &Path, replace: bool, json: bool) -> Result<()> {
-    let text = std::fs::read_to_string(file).with_context(|| format!("cannot read library {}", file.display()))?;
-    // Checked here first, so a bad file gets the same message as everywhere else.
-    Library::from_json(&text, &file.display().to_string())?;
+    let cannot_read = || format!("cannot read library {}", file.display());
+    let mut input = std::fs::File::open(file).with_context(cannot_read)?;
+    if input.metadata().with_context(cannot_read)?.is_dir() {
+        bail!("cannot read library {}: it is a directory", file.display());
+    }
+    let (chunks_tx, chunks_rx) = tokio::sync::mpsc::channel(CHUNKS_AHEAD);
+    let reader = tokio::task::spawn_blocking(move || -> std::io::Result<()> {
+        let mut first = true;
+        loop {
+            let mut data = vec![0u8; IMPORT_CHUNK_BYTES];
+            let mut filled = 0;
+            while filled < data.len() {
+                match input.read(&mut data[filled..]) {
+                    Ok(0) => break,
+                    Ok(n) => filled += n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(e),
+                }
+            }
+            if filled == 0 && !first {
+                return Ok(());
+            }
+            data.truncate(filled);
+            let chunk = pb::ImportLibraryChunk { data, replace };
+            if chunks_tx.blocking_send(chunk).is_err() || filled < IMPORT_CHUNK_BYTES {
+                // The call ended (its answer says why), or the file did.
+                return Ok(());
+            }
+            first = false;
+        }
+    });
     let answer = remote
         .library()
-        .import_library(pb::ImportLibraryRequest {
-            library_json: text,
-            replace,
-        })
+        .import_library_stream(tokio_stream::wrappers::ReceiverStream::new(chunks_rx))
+        .await;
+    // A file that failed to read is the error, whatever the server made of the cut stream.
+    reader
         .await
-        .map_err(|e| remote.error(e))?
-        .into_inner();
+        .context("the file reader stopped")?
+        .with_context(cannot_read)?;
+    let answer = answer.map_err(|e| remote.error(e))?.into_inner();
     let view = ImportView {
         server: remote.url().to_string(),
         file: file.display().to_string(),

@@ -1,0 +1,209 @@
+//! A library file imported as it streams in (REST body, gRPC stream): never
+//! the whole file nor its parsed library in memory. Three stages, joined by
+//! bounded channels: the transport's chunks (counted against the cap) → a
+//! parser on a blocking thread (core's streaming reader, checked maneuver by
+//! maneuver, columns prepared in batches) → the store's batched writes in
+//! one transaction, committed only once the whole file parsed and passed.
+
+use super::chunks::{ChannelReader, Piece};
+use super::input::check_imported;
+use super::{App, AppError, AppResult, ImportSummary};
+use crate::index::IndexedManeuver;
+use crate::store::ImportBatch;
+use bytes::Bytes;
+use futures::{Stream, StreamExt};
+use std::sync::Arc;
+use swoop_core::library::{read_maneuvers, ReadError, ReadOptions};
+use tokio::sync::mpsc;
+
+/// Chunks of the body waiting for the parser.
+const CHUNKS_IN_FLIGHT: usize = 8;
+/// Maneuvers per batch from the parser to the store.
+const BATCH_MANEUVERS: usize = 1024;
+/// Batches waiting for the store.
+const BATCHES_IN_FLIGHT: usize = 2;
+
+/// How the body's stream ended, from the pump's side.
+enum Pumped {
+    /// Read to its end (the parser may have stopped early: the rest was drained).
+    Whole,
+    /// Drained past the cap after the parser had already stopped: its error is the answer.
+    Abandoned,
+}
+
+impl App {
+    /// Stores the maneuvers of the library file `body` streams, as
+    /// [`App::import`] does (same checks, messages and answer), holding at
+    /// most a few chunks and batches at a time; over `max_import_bytes` is
+    /// a `TooLarge` naming the cap. `body`'s errors end the import with
+    /// them, and nothing is stored.
+    pub async fn import_stream<S>(self: &Arc<Self>, body: S, replace: bool) -> AppResult<ImportSummary>
+    where
+        S: Stream<Item = AppResult<Bytes>> + Send + Unpin + 'static,
+    {
+        let _writes = self.library_writes.lock().await;
+        if replace {
+            self.refuse_replace_while_jobs_run().await?;
+        }
+        let (pieces_tx, pieces_rx) = mpsc::channel(CHUNKS_IN_FLIGHT);
+        let cap_bytes = self.limits.body.import_bytes as u64;
+        let pump = tokio::spawn(pump(body, pieces_tx, cap_bytes));
+        let (batches_tx, mut batches_rx) = mpsc::channel(BATCHES_IN_FLIGHT);
+        let parser = tokio::task::spawn_blocking(move || parse(ChannelReader::new(pieces_rx), batches_tx));
+
+        let mut import = self.store.begin_import(replace).await;
+        let mut stored: Vec<IndexedManeuver> = Vec::new();
+        let mut ids: Vec<i64> = Vec::new();
+        let mut duplicates = 0u64;
+        let mut written: AppResult<()> = Ok(());
+        while let Some(batch) = batches_rx.recv().await {
+            let Ok(tx) = import.as_mut() else { break };
+            match tx.write(batch).await {
+                Ok(w) => {
+                    stored.extend(w.stored);
+                    ids.extend(w.ids);
+                    duplicates += w.duplicates.len() as u64;
+                }
+                Err(e) => {
+                    written = Err(e.into());
+                    break;
+                }
+            }
+        }
+        // The parser sees the channel close and stops, if it has not yet.
+        drop(batches_rx);
+        let parsed = parser
+            .await
+            .map_err(|e| AppError::Internal(format!("import parser: {e}")))?;
+        let pumped = pump
+            .await
+            .map_err(|e| AppError::Internal(format!("import body reader: {e}")))?;
+        // The first cause wins: the upload breaking, then the store, then the file.
+        let pumped = pumped?;
+        let import = import?;
+        written?;
+        if let (Pumped::Abandoned, Ok(_)) = (&pumped, &parsed) {
+            return Err(AppError::Internal("the import stopped reading its body".into()));
+        }
+        parsed?;
+        import.commit().await?;
+
+        let summary = ImportSummary {
+            maneuvers: stored.len() as u64,
+            primitives: stored.iter().map(|m| m.actions.len() as u64).sum(),
+            duplicates,
+            maneuver_ids: ids,
+        };
+        // Building the index's segments is CPU work: on the blocking pool.
+        let app = Arc::clone(self);
+        tokio::task::spawn_blocking(move || {
+            if replace {
+                // Everything stored now is what this import wrote.
+                app.index.replace_all(stored);
+            } else {
+                app.index.insert(stored);
+            }
+        })
+        .await
+        .map_err(|e| AppError::Internal(format!("index update: {e}")))?;
+        tracing::info!(
+            maneuvers = summary.maneuvers,
+            duplicates = summary.duplicates,
+            replace,
+            "library imported (streamed)"
+        );
+        Ok(summary)
+    }
+
+    /// A replace while jobs run would leave their next results in the new
+    /// library: refused, naming them. Call with `library_writes` held, so
+    /// no worker commits in between.
+    pub(super) async fn refuse_replace_while_jobs_run(&self) -> AppResult<()> {
+        let busy = self.store.running_job_ids().await?;
+        if busy.is_empty() {
+            return Ok(());
+        }
+        let ids: Vec<String> = busy.iter().map(|id| id.to_string()).collect();
+        Err(AppError::Conflict(format!(
+            "cannot replace the library while jobs are running (jobs {}); cancel them or wait until they end",
+            ids.join(", ")
+        )))
+    }
+}
+
+/// Hands the body's chunks to the parser, counting them against the cap.
+/// Once the parser has stopped (its error is the answer) the rest of the
+/// body is read and dropped, so an HTTP/1 client still sending it gets the
+/// answer instead of a reset; past the cap the reading stops.
+async fn pump<S>(mut body: S, pieces: mpsc::Sender<Piece>, cap_bytes: u64) -> AppResult<Pumped>
+where
+    S: Stream<Item = AppResult<Bytes>> + Unpin,
+{
+    let mut seen_bytes = 0u64;
+    let mut parser_stopped = false;
+    while let Some(chunk) = body.next().await {
+        let chunk = match chunk {
+            Ok(chunk) => chunk,
+            Err(_) if parser_stopped => return Ok(Pumped::Abandoned),
+            Err(e) => return fail(&pieces, e).await,
+        };
+        seen_bytes += chunk.len() as u64;
+        if seen_bytes > cap_bytes {
+            if parser_stopped {
+                return Ok(Pumped::Abandoned);
+            }
+            let message =
+                format!("the library file is over the import limit of {cap_bytes} bytes (--max-import-bytes)");
+            return fail(
+                &pieces,
+                AppError::TooLarge {
+                    field: "body".into(),
+                    message,
+                },
+            )
+            .await;
+        }
+        if !parser_stopped && pieces.send(Piece::Data(chunk)).await.is_err() {
+            parser_stopped = true;
+        }
+    }
+    Ok(Pumped::Whole)
+}
+
+/// Tells the parser the upload broke, and why to the caller.
+async fn fail(pieces: &mpsc::Sender<Piece>, e: AppError) -> AppResult<Pumped> {
+    let _ = pieces.send(Piece::Failed).await;
+    Err(e)
+}
+
+/// The parser's stage (blocking thread): maneuvers checked as core and the
+/// server check them, sent on in prepared batches; the count when the whole
+/// file was read and is valid.
+fn parse(input: ChannelReader, batches: mpsc::Sender<ImportBatch>) -> AppResult<usize> {
+    let writer_gone = || AppError::Internal("the import's store writer stopped".into());
+    let mut batch = Vec::with_capacity(BATCH_MANEUVERS);
+    let options = ReadOptions {
+        whole_float_integers: true,
+    };
+    let count = read_maneuvers(input, "library_json", options, |at, m| {
+        check_imported(at, &m)?;
+        batch.push(m);
+        if batch.len() == BATCH_MANEUVERS {
+            let full = std::mem::replace(&mut batch, Vec::with_capacity(BATCH_MANEUVERS));
+            batches
+                .blocking_send(ImportBatch::new(full))
+                .map_err(|_| writer_gone())?;
+        }
+        Ok(())
+    })
+    .map_err(|e| match e {
+        ReadError::Library(e) => AppError::invalid("library_json", e.to_string()),
+        ReadError::Stopped(e) => e,
+    })?;
+    if !batch.is_empty() {
+        batches
+            .blocking_send(ImportBatch::new(batch))
+            .map_err(|_| writer_gone())?;
+    }
+    Ok(count)
+}
