@@ -12,5 +12,6 @@ mod limits;
 mod ops;
 mod plan;
 mod restart;
+mod stream;
 mod support;
 mod tls;

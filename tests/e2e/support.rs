@@ -803,6 +803,16 @@ impl Server {
             .expect("VmRSS in /proc/PID/status")
     }
 
+    /// The process's peak resident memory so far (VmHWM), KiB.
+    pub fn peak_rss_kib(&self) -> u64 {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.pid())).expect("/proc/PID/status");
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmHWM:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .expect("VmHWM in /proc/PID/status")
+    }
+
     /// SIGHUP: reload the keys.
     pub fn hangup(&self) {
         // SAFETY: kill(2) on the pid of our own, not yet reaped, child.

@@ -131,9 +131,9 @@ impl pb::library_service_server::LibraryService for Api {
         let replace = first.as_ref().is_some_and(|m| m.replace);
         let head = futures::stream::iter(first.map(|m| Ok(Bytes::from(m.data))));
         let rest = messages.map(move |m| match m {
-            Ok(m) if m.replace != replace => Err(AppError::invalid(
+            Ok(m) if m.replace && !replace => Err(AppError::invalid(
                 "replace",
-                "only the stream's first message sets replace; a later one differs",
+                "only the stream's first message sets replace; a later one set it",
             )),
             Ok(m) => Ok(Bytes::from(m.data)),
             Err(e) => Err(stream_error(e)),
