@@ -397,7 +397,9 @@ async fn bad_streams_are_refused_naming_the_problem_and_store_nothing() {
     }
     .to_json();
     assert!(big.len() > 200_000, "{}", big.len());
-    let (status, v) = rest_import(&server, rest_body(pieces(&big, 4096)), true).await;
+    // Over HTTP/1 the server answers at the cap and reads no further: a
+    // client still sending would see a reset, so this one ends just past it.
+    let (status, v) = rest_import(&server, rest_body(pieces(&big[..200_001], 4096)), true).await;
     assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE, "{v}");
     assert_eq!(v["error"]["code"], "RESOURCE_EXHAUSTED", "{v}");
     let e = grpc_import(&server, futures::stream::iter(pieces(&big, 4096)), true)

@@ -47,7 +47,7 @@ impl App {
         }
         let (pieces_tx, pieces_rx) = mpsc::channel(CHUNKS_IN_FLIGHT);
         let cap_bytes = self.limits.body.import_bytes as u64;
-        let pump = tokio::spawn(pump(body, pieces_tx, cap_bytes));
+        let mut pump = AbortOnDrop(tokio::spawn(pump(body, pieces_tx, cap_bytes)));
         let (batches_tx, mut batches_rx) = mpsc::channel(BATCHES_IN_FLIGHT);
         let parser = tokio::task::spawn_blocking(move || parse(ChannelReader::new(pieces_rx), batches_tx));
 
@@ -75,7 +75,7 @@ impl App {
         let parsed = parser
             .await
             .map_err(|e| AppError::Internal(format!("import parser: {e}")))?;
-        let pumped = pump
+        let pumped = (&mut pump.0)
             .await
             .map_err(|e| AppError::Internal(format!("import body reader: {e}")))?;
         // The first cause wins: the upload breaking, then the store, then the file.
@@ -128,6 +128,17 @@ impl App {
             "cannot replace the library while jobs are running (jobs {}); cancel them or wait until they end",
             ids.join(", ")
         )))
+    }
+}
+
+/// A spawned task that ends with the import: a request cut off (its
+/// timeout, a client gone) stops reading its body, and the parser then sees
+/// the end of its input and stops too.
+struct AbortOnDrop<T>(tokio::task::JoinHandle<T>);
+
+impl<T> Drop for AbortOnDrop<T> {
+    fn drop(&mut self) {
+        self.0.abort();
     }
 }
 
