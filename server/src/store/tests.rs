@@ -120,3 +120,49 @@ async fn an_import_skips_states_already_stored_and_says_which() {
     assert_eq!((replaced.stored.len(), replaced.duplicates.len()), (4, 0));
     store.close().await;
 }
+
+/// More maneuvers and primitives than one INSERT statement takes, over
+/// several batches: ids in file order, actions by ordinal, and the paged
+/// export (pages smaller than the library) gives back the same file.
+#[tokio::test]
+async fn batched_imports_and_paged_exports_keep_every_row_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&url(&dir)).await.unwrap();
+    let lib = library(700, 0.5);
+    let mut tx = store.begin_import(false).await.unwrap();
+    let mut ids = Vec::new();
+    for part in lib.maneuvers.chunks(300) {
+        let w = tx.write(super::ImportBatch::new(part.to_vec())).await.unwrap();
+        assert!(w.duplicates.is_empty());
+        for (m, stored) in part.iter().zip(&w.stored) {
+            assert_eq!((&stored.label, stored.actions.len()), (&m.label, m.actions.len()));
+        }
+        ids.extend(w.ids);
+    }
+    tx.commit().await.unwrap();
+    assert!(ids.windows(2).all(|w| w[0] < w[1]), "ids follow the file");
+    let all = store.load_all().await.unwrap();
+    assert_eq!(all.iter().map(|m| m.id).collect::<Vec<_>>(), ids);
+    for (m, want) in all.iter().zip(&lib.maneuvers) {
+        assert_eq!(m.state, want.state);
+        assert_eq!(m.actions.iter().map(|a| a.q).collect::<Vec<_>>(), vec![0.8, -2.5]);
+        assert!(m.actions[0].primitive_id < m.actions[1].primitive_id);
+    }
+
+    let (pages_tx, mut pages_rx) = tokio::sync::mpsc::channel(2);
+    let reader = store.clone();
+    tokio::spawn(async move { reader.export_pages(64, pages_tx).await });
+    let mut exported = Vec::new();
+    let mut pages = 0;
+    while let Some(page) = pages_rx.recv().await {
+        exported.extend(page.unwrap().decode().unwrap());
+        pages += 1;
+    }
+    assert_eq!(pages, 700usize.div_ceil(64));
+    assert_eq!(Library { maneuvers: exported }.to_json(), lib.to_json());
+
+    // A second import of the same file finds every maneuver already held.
+    let again = store.import(&lib, false).await.unwrap();
+    assert_eq!((again.stored.len(), again.duplicates.len()), (0, 700));
+    assert_eq!(again.ids, ids);
+}
