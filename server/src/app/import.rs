@@ -42,6 +42,15 @@ impl App {
         S: Stream<Item = AppResult<Bytes>> + Send + Unpin + 'static,
     {
         let _writes = self.library_writes.lock().await;
+        let imported = self.import_stream_locked(body, replace).await;
+        self.store.end_import().await?;
+        imported
+    }
+
+    async fn import_stream_locked<S>(self: &Arc<Self>, body: S, replace: bool) -> AppResult<ImportSummary>
+    where
+        S: Stream<Item = AppResult<Bytes>> + Send + Unpin + 'static,
+    {
         if replace {
             self.refuse_replace_while_jobs_run().await?;
         }

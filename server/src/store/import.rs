@@ -14,6 +14,21 @@ const MANEUVER_ROWS_PER_STATEMENT: usize = 256;
 /// Primitive rows per INSERT (8 parameters each); both stay far below
 /// SQLite's limit of 32,766 bound parameters per statement.
 const PRIMITIVE_ROWS_PER_STATEMENT: usize = 512;
+/// The write connection's page cache during an import (KiB), and after it
+/// (SQLite's default): a big transaction that spills a small cache writes
+/// and rereads the same index pages over and over.
+const IMPORT_CACHE_KIB: i64 = 64 * 1024;
+const DEFAULT_CACHE_KIB: i64 = 2000;
+/// Secondary indexes (as `migrations/` creates them) rebuilt once at the end
+/// of an import into an empty library, instead of updated row by row in
+/// random order: one sort instead of millions of scattered page writes.
+const DEFERRED_INDEXES: &[(&str, &str)] = &[
+    (
+        "maneuvers_by_state",
+        "CREATE INDEX maneuvers_by_state ON maneuvers (entry_speed_mps, shape_m)",
+    ),
+    ("primitives_by_q", "CREATE INDEX primitives_by_q ON primitives (q)"),
+];
 
 /// A maneuver with its columns' text already written (JSON of the shape and
 /// the profiles), so that CPU work happens where the batch is prepared (a
@@ -86,6 +101,8 @@ pub struct ImportTx {
     /// to it can be duplicates, so a file's own repeats are stored.
     held_before: i64,
     created_at: String,
+    /// The library was empty at the start: indexes dropped, rebuilt at commit.
+    indexes_deferred: bool,
 }
 
 impl Store {
@@ -101,10 +118,27 @@ impl Store {
         let held_before: i64 = sqlx::query_scalar("SELECT coalesce(max(id), 0) FROM maneuvers")
             .fetch_one(&mut *tx)
             .await?;
+        // Only an empty library can do without the state index meanwhile
+        // (the duplicate check reads it otherwise).
+        let empty = sqlx::query_scalar::<_, i64>("SELECT count(*) FROM maneuvers")
+            .fetch_one(&mut *tx)
+            .await?
+            == 0;
+        sqlx::query(AssertSqlSafe(format!("PRAGMA cache_size = -{IMPORT_CACHE_KIB}")))
+            .execute(&mut *tx)
+            .await?;
+        if empty {
+            for (name, _) in DEFERRED_INDEXES {
+                sqlx::query(AssertSqlSafe(format!("DROP INDEX IF EXISTS {name}")))
+                    .execute(&mut *tx)
+                    .await?;
+            }
+        }
         Ok(ImportTx {
             tx,
             held_before,
             created_at: now_rfc3339(),
+            indexes_deferred: empty,
         })
     }
 }
@@ -263,8 +297,25 @@ impl ImportTx {
     }
 
     /// Makes every batch written so far the library's, at once.
-    pub async fn commit(self) -> StoreResult<()> {
+    pub async fn commit(mut self) -> StoreResult<()> {
+        if self.indexes_deferred {
+            for (_, create) in DEFERRED_INDEXES {
+                sqlx::query(AssertSqlSafe(*create)).execute(&mut *self.tx).await?;
+            }
+        }
         self.tx.commit().await?;
+        Ok(())
+    }
+}
+
+impl Store {
+    /// The write connection's page cache back to its default size after an
+    /// import, committed or not (a rolled-back import's dropped indexes come
+    /// back with the rollback).
+    pub async fn end_import(&self) -> StoreResult<()> {
+        sqlx::query(AssertSqlSafe(format!("PRAGMA cache_size = -{DEFAULT_CACHE_KIB}")))
+            .execute(&self.write)
+            .await?;
         Ok(())
     }
 }

@@ -142,9 +142,15 @@ impl Store {
     /// distinct turns of one course can share a state, and a library's own
     /// repeats are its content.
     pub async fn import(&self, library: &Library, replace: bool) -> StoreResult<Imported> {
-        let mut tx = self.begin_import(replace).await?;
-        let written = tx.write(ImportBatch::new(library.maneuvers.clone())).await?;
-        tx.commit().await?;
+        let written = async {
+            let mut tx = self.begin_import(replace).await?;
+            let written = tx.write(ImportBatch::new(library.maneuvers.clone())).await?;
+            tx.commit().await?;
+            Ok::<_, StoreError>(written)
+        }
+        .await;
+        self.end_import().await?;
+        let written = written?;
         Ok(Imported {
             duplicates: written.duplicates,
             ids: written.ids,
