@@ -2,8 +2,11 @@
 //! (`grpc`, `rest`) only translate requests into the `input` types and the
 //! answers and errors back.
 
+mod chunks;
 mod details;
 pub mod error;
+mod export;
+mod import;
 pub mod input;
 mod jobs;
 mod library;
@@ -11,6 +14,7 @@ mod planner;
 mod saturation;
 
 pub use error::{AppError, AppResult};
+pub use export::{ExportChunk, ExportTotals};
 pub use library::{ImportSummary, LookupAnswer};
 pub use planner::{world_course, PlanAnswer, PlannedTurnAnswer, TrajectoryPoint};
 

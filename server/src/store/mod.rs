@@ -7,11 +7,15 @@
 //! pool and, under WAL, never block the writer nor wait for it.
 
 mod details;
+mod export;
+mod import;
 mod jobs;
 mod maneuvers;
 mod rows;
 pub mod time;
 
+pub use export::ExportPage;
+pub use import::{BatchWritten, ImportBatch, ImportTx};
 pub use jobs::{ClaimedJob, ItemCommit, JobListFilter};
 pub use maneuvers::{Imported, ManeuverFilter, NewManeuver};
 
