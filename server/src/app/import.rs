@@ -69,7 +69,7 @@ impl App {
             let Ok(tx) = import.as_mut() else { break };
             match tx.write(batch).await {
                 Ok(w) => {
-                    stored.extend(w.stored);
+                    stored.extend(w.stored.into_iter().map(IndexedManeuver::without_details));
                     ids.extend(w.ids);
                     duplicates += w.duplicates.len() as u64;
                 }

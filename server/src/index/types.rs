@@ -3,7 +3,7 @@
 
 use swoop_core::learning::LearnedManeuver;
 use swoop_core::maneuver::{ManeuverState, StateDistance};
-use swoop_core::primitive::Primitive;
+use swoop_core::primitive::{Primitive, Profile};
 
 /// One stored action (primitive) as the index sees it.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,6 +29,29 @@ pub struct IndexedManeuver {
 }
 
 impl IndexedManeuver {
+    /// Only what the index reads: the label and the primitives' profiles
+    /// dropped (answers name them by id and the store holds them), so a
+    /// large batch waiting to be indexed costs a fraction of its file.
+    pub fn without_details(self) -> Self {
+        IndexedManeuver {
+            label: String::new(),
+            actions: self
+                .actions
+                .into_iter()
+                .map(|a| IndexedAction {
+                    primitive: Primitive {
+                        duration_s: a.primitive.duration_s,
+                        roll_rad: Profile(Vec::new()),
+                        pitch_rad: Profile(Vec::new()),
+                        yaw_rate_radps: Profile(Vec::new()),
+                    },
+                    ..a
+                })
+                .collect(),
+            ..self
+        }
+    }
+
     /// A learned maneuver (as a library file holds it) under store ids: the
     /// maneuver's `id` and its actions' ids from `first_primitive_id` on.
     pub fn from_learned(id: i64, first_primitive_id: i64, m: LearnedManeuver) -> Self {
