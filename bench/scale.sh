@@ -46,8 +46,10 @@ rss_mib() { awk '/^VmRSS/ {printf "%d", $2 / 1024}' "/proc/$PID/status"; }
 hwm_mib() { awk '/^VmHWM/ {printf "%d", $2 / 1024}' "/proc/$PID/status"; }
 timed() { local t0; t0=$(date +%s.%N); "$@" >/dev/null; python3 -c "import time; print(f'{time.time() - $t0:.1f} s')"; }
 bench() { "$CLI" bench lookup --server "http://$GRPC" --states "$WORK/library.json" --shuffle --reach-eps 3 --json "$@" |
-  python3 -c 'import json,sys; r=json.load(sys.stdin); l=r["latency_ms"]
-print(f"{r[\"achieved_rate_per_s\"]:.0f}/s, p50 {l[\"p50\"]} ms, p90 {l[\"p90\"]} ms, p99 {l[\"p99\"]} ms, p99.9 {l[\"p999\"]} ms, max {l[\"max\"]} ms, {r[\"ok\"]} ok, errors {r[\"errors\"]}, {r[\"confident\"]} confident")'; }
+  python3 -c 'import json, sys
+r = json.load(sys.stdin); l = r["latency_ms"]
+print("%.0f/s, p50 %s ms, p90 %s ms, p99 %s ms, p99.9 %s ms, max %s ms, %s ok, errors %s, %s confident" % (
+    r["achieved_rate_per_s"], l["p50"], l["p90"], l["p99"], l["p999"], l["max"], r["ok"], r["errors"], r["confident"]))'; }
 
 echo "== machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u '+%F %H:%M') UTC, commit $(git rev-parse --short HEAD)"
 echo "== synth: $MANEUVERS $DISTRIBUTION maneuvers: $(timed "$CLI" library synth --maneuvers "$MANEUVERS" --distribution "$DISTRIBUTION" --seed 1 --out "$WORK/library.json"), $(du -m "$WORK/library.json" | cut -f1) MB"

@@ -112,6 +112,7 @@ impl App {
             } else {
                 app.index.insert(stored);
             }
+            super::give_back_freed_memory();
         })
         .await
         .map_err(|e| AppError::Internal(format!("index update: {e}")))?;

@@ -71,17 +71,39 @@ pub fn plan_budget_permits(limits: &Limits) -> u32 {
     (limits.max_plan_voxels_in_flight / PLAN_VOXELS_PER_PERMIT).clamp(1, u32::MAX as u64 >> 4) as u32
 }
 
+/// Returns the heap pages freed after an index build (the rows it was
+/// built from) to the system, so the server's resident memory is the
+/// index's, not the peak of loading or importing it.
+pub(crate) fn give_back_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only releases free memory held by glibc's allocator;
+    // it takes no pointers and is safe to call at any time.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 impl App {
     /// Build the service over an opened store: load the index from it.
     pub async fn new(store: Store, metrics: Arc<Metrics>, authority: Authority, limits: Limits) -> AppResult<Arc<App>> {
-        let all = store.load_all().await?;
-        tracing::info!(maneuvers = all.len(), "state index loaded from the store");
+        let started = std::time::Instant::now();
+        let all = store.load_for_index().await?;
+        let loaded_s = started.elapsed().as_secs_f64();
+        let index = StateIndex::from_maneuvers(all);
+        give_back_freed_memory();
+        tracing::info!(
+            maneuvers = index.maneuver_count(),
+            primitives = index.primitive_count(),
+            loaded_s,
+            built_s = started.elapsed().as_secs_f64() - loaded_s,
+            "state index loaded from the store"
+        );
         let saturation = Arc::new(saturation::Saturation::default());
         saturation.monitor();
         Ok(Arc::new(App {
             saturation,
             store,
-            index: StateIndex::from_maneuvers(all),
+            index,
             library_writes: Mutex::new(()),
             metrics,
             job_changes: watch::channel(0).0,

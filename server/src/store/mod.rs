@@ -9,6 +9,7 @@
 mod details;
 mod export;
 mod import;
+mod index_load;
 mod jobs;
 mod maneuvers;
 mod rows;
