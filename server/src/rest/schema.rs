@@ -138,16 +138,22 @@ schema!(
         .required("yaw_rate_radps")
 );
 
-/// A profile as an imported file may give it: every control value within
-/// `bound`. The server checks the curve itself (a Bézier curve stays in the
-/// hull of its control values), so this is what is always accepted.
+/// A profile as an imported file may give it. The server checks the curve,
+/// not its control values: the ends are the curve's own, but a quadratic's
+/// middle value may reach 3 × the bound with the curve still inside it
+/// (ends at −b, middle at 3b: the vertex is at +b). So each value is
+/// bounded by what any accepted file can hold; a schema-valid file may
+/// still be refused (400) for its curve.
 fn profile_input(what: &str, bound: f64) -> ArrayBuilder {
+    // Past 3b by more than the 1e-12 the curve check allows for rounding, nothing passes.
+    let widest = |bound: f64| 3.0 * bound + 1e-11;
     ArrayBuilder::new()
-        .items(number().minimum(Some(-bound)).maximum(Some(bound)))
+        .items(number().minimum(Some(-widest(bound))).maximum(Some(widest(bound))))
         .min_items(Some(2))
         .max_items(Some(3))
         .description(Some(format!(
-            "{what}: 2 (linear) or 3 (quadratic) Bézier control values; the curve must stay within ±{bound:.4}."
+            "{what}: 2 (linear) or 3 (quadratic) Bézier control values; the curve must stay within ±{bound:.4} \
+             (a quadratic's middle value may exceed that, up to 3×)."
         )))
 }
 
