@@ -85,15 +85,14 @@ impl App {
     /// from the cache or, for the ones it lacks, the store. An id the store
     /// no longer holds (a library replaced meanwhile) stays unnamed.
     pub async fn fill_details(&self, lookups: &mut [Lookup]) -> AppResult<()> {
+        // One pass from the cache; the store is asked only for what it lacked.
         let (mut want_labels, mut want_primitives) = (Vec::new(), Vec::new());
         each_answer(lookups, &mut |l| {
-            if let Some(id) = l.maneuver_id.filter(|id| self.details.labels.get(id).is_none()) {
-                want_labels.push(id);
-            }
-            if let Some(id) = l.primitive_id.filter(|id| self.details.primitives.get(id).is_none()) {
-                want_primitives.push(id);
-            }
+            self.fill_cached(l, &mut want_labels, &mut want_primitives)
         });
+        if want_labels.is_empty() && want_primitives.is_empty() {
+            return Ok(());
+        }
         for ids in [&mut want_labels, &mut want_primitives] {
             ids.sort_unstable();
             ids.dedup();
@@ -108,17 +107,27 @@ impl App {
                 self.details.primitives.put(id, Arc::new(p));
             }
         }
+        let (mut still_labels, mut still_primitives) = (Vec::new(), Vec::new());
         each_answer(lookups, &mut |l| {
-            l.maneuver_label = l
-                .maneuver_id
-                .and_then(|id| self.details.labels.get(&id))
-                .map(|s| s.to_string());
-            l.primitive = l
-                .primitive_id
-                .and_then(|id| self.details.primitives.get(&id))
-                .map(|p| Primitive::clone(&p));
+            self.fill_cached(l, &mut still_labels, &mut still_primitives)
         });
         Ok(())
+    }
+
+    /// Fills what `l` names from the cache; pushes the ids it does not hold.
+    fn fill_cached(&self, l: &mut Lookup, labels: &mut Vec<i64>, primitives: &mut Vec<i64>) {
+        if let Some(id) = l.maneuver_id.filter(|_| l.maneuver_label.is_none()) {
+            match self.details.labels.get(&id) {
+                Some(label) => l.maneuver_label = Some(label.to_string()),
+                None => labels.push(id),
+            }
+        }
+        if let Some(id) = l.primitive_id.filter(|_| l.primitive.is_none()) {
+            match self.details.primitives.get(&id) {
+                Some(p) => l.primitive = Some(Primitive::clone(&p)),
+                None => primitives.push(id),
+            }
+        }
     }
 }
 

@@ -31,7 +31,7 @@ pub fn synthetic(
         .map(|(m, i)| {
             let first = next_primitive;
             next_primitive += m.actions.len() as i64;
-            IndexedManeuver::from_learned(id_step * i + 1, first, m)
+            IndexedManeuver::from_learned(id_step * i + 1, first.., m)
         })
         .collect())
 }

@@ -16,6 +16,24 @@ pub struct IndexedAction {
     pub visits: u64,
 }
 
+impl IndexedAction {
+    /// An action as the index reads it: its primitive's duration without the
+    /// profiles (answers name the primitive by id; the store holds it).
+    pub fn without_profiles(primitive_id: i64, duration_s: f64, q: f64, visits: u64) -> Self {
+        IndexedAction {
+            primitive_id,
+            primitive: Primitive {
+                duration_s,
+                roll_rad: Profile(Vec::new()),
+                pitch_rad: Profile(Vec::new()),
+                yaw_rate_radps: Profile(Vec::new()),
+            },
+            q,
+            visits,
+        }
+    }
+}
+
 /// One stored maneuver (state) with its actions, in store order (actions by ordinal).
 #[derive(Debug, Clone, PartialEq)]
 pub struct IndexedManeuver {
@@ -38,23 +56,15 @@ impl IndexedManeuver {
             actions: self
                 .actions
                 .into_iter()
-                .map(|a| IndexedAction {
-                    primitive: Primitive {
-                        duration_s: a.primitive.duration_s,
-                        roll_rad: Profile(Vec::new()),
-                        pitch_rad: Profile(Vec::new()),
-                        yaw_rate_radps: Profile(Vec::new()),
-                    },
-                    ..a
-                })
+                .map(|a| IndexedAction::without_profiles(a.primitive_id, a.primitive.duration_s, a.q, a.visits))
                 .collect(),
             ..self
         }
     }
 
     /// A learned maneuver (as a library file holds it) under store ids: the
-    /// maneuver's `id` and its actions' ids from `first_primitive_id` on.
-    pub fn from_learned(id: i64, first_primitive_id: i64, m: LearnedManeuver) -> Self {
+    /// maneuver's `id` and one of `primitive_ids` per action, in order.
+    pub fn from_learned(id: i64, mut primitive_ids: impl Iterator<Item = i64>, m: LearnedManeuver) -> Self {
         IndexedManeuver {
             id,
             label: m.label,
@@ -63,9 +73,8 @@ impl IndexedManeuver {
             actions: m
                 .actions
                 .into_iter()
-                .zip(first_primitive_id..)
-                .map(|(a, primitive_id)| IndexedAction {
-                    primitive_id,
+                .map(|a| IndexedAction {
+                    primitive_id: primitive_ids.next().expect("an id for every action"),
                     primitive: a.primitive,
                     q: a.q,
                     visits: a.visits,

@@ -5,7 +5,7 @@
 use super::rows::{profile_to_text, shape_to_text};
 use super::time::now_rfc3339;
 use super::{Store, StoreResult};
-use crate::index::{IndexedAction, IndexedManeuver};
+use crate::index::IndexedManeuver;
 use sqlx::{AssertSqlSafe, Sqlite, Transaction};
 use swoop_core::learning::LearnedManeuver;
 
@@ -191,23 +191,8 @@ impl ImportTx {
             }
             let (&id, p) = next_new.next().expect("one id per maneuver written");
             out.ids.push(id);
-            let m = p.learned;
-            out.stored.push(IndexedManeuver {
-                id,
-                label: m.label,
-                state: m.state,
-                nominal_duration_s: m.nominal_duration_s,
-                actions: m
-                    .actions
-                    .into_iter()
-                    .map(|a| IndexedAction {
-                        primitive_id: next_primitive.next().expect("one id per primitive written"),
-                        primitive: a.primitive,
-                        q: a.q,
-                        visits: a.visits,
-                    })
-                    .collect(),
-            });
+            out.stored
+                .push(IndexedManeuver::from_learned(id, next_primitive.by_ref(), p.learned));
         }
         Ok(out)
     }

@@ -9,7 +9,6 @@ use super::{Store, StoreError, StoreResult};
 use crate::index::{IndexedAction, IndexedManeuver};
 use futures::TryStreamExt;
 use sqlx::Row;
-use swoop_core::primitive::{Primitive, Profile};
 
 impl Store {
     /// Every maneuver as the index takes it (`IndexedManeuver::without_details`), by id.
@@ -48,17 +47,12 @@ impl Store {
                         "primitive {id} belongs to no maneuver ({maneuver_id})"
                     )));
                 };
-                m.actions.push(IndexedAction {
-                    primitive_id: id,
-                    primitive: Primitive {
-                        duration_s: row.try_get("duration_s")?,
-                        roll_rad: Profile(Vec::new()),
-                        pitch_rad: Profile(Vec::new()),
-                        yaw_rate_radps: Profile(Vec::new()),
-                    },
-                    q: row.try_get("q")?,
-                    visits: row.try_get::<i64, _>("visits")? as u64,
-                });
+                m.actions.push(IndexedAction::without_profiles(
+                    id,
+                    row.try_get("duration_s")?,
+                    row.try_get("q")?,
+                    row.try_get::<i64, _>("visits")? as u64,
+                ));
             }
         }
         snapshot.commit().await?;
