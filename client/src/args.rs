@@ -77,6 +77,9 @@ pub struct FlyArgs {
     /// Write one CSV row per physics step to this file.
     #[arg(long)]
     pub trace: Option<PathBuf>,
+    /// Draw the flight (top and side view, deviation, turn times) as an SVG in DIR.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
@@ -167,6 +170,9 @@ pub struct CompareArgs {
     /// Also fly disturbance seeds 1..=K with each controller.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1000))]
     pub seeds: u64,
+    /// Draw the nominal flights of both controllers (Figs 4-5) as an SVG in DIR.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub closure: ClosureArgs,
     #[arg(long)]
@@ -195,6 +201,15 @@ pub enum LibraryCommand {
     Show {
         /// The maneuver's id (as `ls` shows it).
         id: i64,
+    },
+    /// Draw a maneuver's explored roll, pitch and yaw-rate profiles (Fig. 3) as an SVG.
+    Plot {
+        /// The maneuver's id (as `ls` shows it).
+        #[arg(long, value_name = "ID")]
+        maneuver: i64,
+        /// The SVG file to write.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
     },
     /// Write the whole library to FILE (the portable swoop-library JSON).
     Export { file: PathBuf },
@@ -284,6 +299,9 @@ pub struct DemoArgs {
     pub seeds: u64,
     #[command(flatten)]
     pub closure: ClosureArgs,
+    /// Where the demo draws its two flights (an SVG; the directory is created).
+    #[arg(long, value_name = "DIR", default_value = "swoop-plots")]
+    pub plot: PathBuf,
     /// Print the comparison as JSON, with the server's addresses and the job.
     #[arg(long)]
     pub json: bool,

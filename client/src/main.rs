@@ -6,6 +6,7 @@ mod args;
 mod commands;
 mod course_file;
 mod output;
+mod plot;
 mod remote;
 mod summary;
 mod table;

@@ -175,3 +175,36 @@ pub struct Page<T> {
     pub items: Vec<T>,
     pub next_page_token: String,
 }
+
+/// Which report an outcome is: the vehicle, its flight and the turn (the
+/// idempotency key of `ReportOutcome`).
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, ToSchema)]
+pub struct OutcomeKey {
+    pub vehicle_id: String,
+    pub flight_id: String,
+    pub turn: u32,
+}
+
+impl std::fmt::Display for OutcomeKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "({}, {}, turn {})", self.vehicle_id, self.flight_id, self.turn)
+    }
+}
+
+/// A validated outcome report: eq 7 is applied with `reward` to the action.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportedOutcome {
+    pub primitive_id: i64,
+    pub reward: f64,
+    pub measure: Option<swoop_core::learning::EpisodeMeasure>,
+    pub key: Option<OutcomeKey>,
+}
+
+/// The answer to an outcome report.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct OutcomeReceipt {
+    /// The primitive after the report (unchanged when it was not counted).
+    pub primitive: PrimitiveRecord,
+    /// `false` when a report with the same key was counted before: a retry.
+    pub counted: bool,
+}

@@ -186,6 +186,7 @@ async fn every_rpc_family_allows_exactly_its_roles() {
         let outcome = pb::ReportOutcomeRequest {
             primitive_id: 999,
             reward: 1.0,
+            ..Default::default()
         };
         let r = lib.report_outcome(with_key(tonic::Request::new(outcome), key)).await;
         expect("ReportOutcome", r.map(|_| ()), 1);

@@ -362,6 +362,7 @@ async fn bad_input_over_grpc() {
             .report_outcome(pb::ReportOutcomeRequest {
                 primitive_id: id,
                 reward,
+                ..Default::default()
             })
             .await;
         invalid(r, field, &format!("ReportOutcome {id} {reward}"));
@@ -370,9 +371,43 @@ async fn bad_input_over_grpc() {
         .report_outcome(pb::ReportOutcomeRequest {
             primitive_id: 999_999,
             reward: 1.0,
+            ..Default::default()
         })
         .await;
     not_found(r, "ReportOutcome of primitive 999999");
+    let key = |vehicle: &str, flight: &str| pb::OutcomeKey {
+        vehicle_id: vehicle.into(),
+        flight_id: flight.into(),
+        turn: 1,
+    };
+    let measure = |time_s: f64, mean: f64, goal: f64| pb::OutcomeMeasure {
+        time_s,
+        mean_deviation_m: mean,
+        goal_deviation_m: goal,
+        crashed: false,
+    };
+    let long = "v".repeat(65);
+    for (field, reward, m, k) in [
+        ("key.vehicle_id", 1.0, None, Some(key("", "f"))),
+        ("key.vehicle_id", 1.0, None, Some(key(&long, "f"))),
+        ("key.flight_id", 1.0, None, Some(key("v", "a flight"))),
+        ("key.flight_id", 1.0, None, Some(key("v", "ünïcode"))),
+        ("measure.time_s", 1.0, Some(measure(0.0, 0.01, 0.01)), None),
+        ("measure.time_s", 1.0, Some(measure(f64::NAN, 0.01, 0.01)), None),
+        ("measure.mean_deviation_m", 1.0, Some(measure(1.0, -0.01, 0.01)), None),
+        ("measure.goal_deviation_m", 1.0, Some(measure(1.0, 0.01, 1e6)), None),
+        ("reward", 9.0, Some(measure(1.0, 0.01, 0.01)), Some(key("v", "f"))),
+    ] {
+        let r = lib
+            .report_outcome(pb::ReportOutcomeRequest {
+                primitive_id: 1,
+                reward,
+                measure: m,
+                key: k,
+            })
+            .await;
+        invalid(r, field, &format!("ReportOutcome with a bad {field}"));
+    }
 
     // ---- import: a malformed file lands nothing ----
     for (what, file) in broken_files() {
@@ -932,6 +967,46 @@ async fn bad_input_over_rest() {
             Some("weight"),
         ),
         ("{\"primitive_id\": 999999, \"reward\": 1}", missing, None),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"key\": {\"vehicle_id\": \"\", \"flight_id\": \"f\", \"turn\": 1}}",
+            bad,
+            Some("key.vehicle_id"),
+        ),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"key\": {\"vehicle_id\": \"v\", \"flight_id\": \"f/1\", \"turn\": 1}}",
+            bad,
+            Some("key.flight_id"),
+        ),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"key\": {\"vehicle_id\": \"v\", \"flight_id\": \"f\", \"turn\": -1}}",
+            bad,
+            Some("key.turn"),
+        ),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"key\": {\"vehicle_id\": \"v\", \"flight_id\": \"f\"}}",
+            bad,
+            Some("key.turn"),
+        ),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"measure\": {\"time_s\": 0, \"mean_deviation_m\": 0, \"goal_deviation_m\": 0}}",
+            bad,
+            Some("measure.time_s"),
+        ),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"measure\": {\"time_s\": 1, \"mean_deviation_m\": -1, \"goal_deviation_m\": 0}}",
+            bad,
+            Some("measure.mean_deviation_m"),
+        ),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"measure\": {\"time_s\": 1, \"mean_deviation_m\": 0.01}}",
+            bad,
+            Some("measure.goal_deviation_m"),
+        ),
+        (
+            "{\"primitive_id\": 1, \"reward\": 1, \"measure\": {\"time_s\": 1, \"mean_deviation_m\": 0.01, \"goal_deviation_m\": 0.01}}",
+            bad,
+            Some("reward"),
+        ),
     ] {
         rest_case(&server, Method::POST, "/v1/outcomes", Some(body), status, field).await;
     }

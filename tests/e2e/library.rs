@@ -4,7 +4,7 @@
 
 use crate::support::*;
 use serde_json::{json, Value};
-use swoop_core::learning::{ActionRecord, LearnedManeuver};
+use swoop_core::learning::{ActionRecord, EpisodeMeasure, LearnedManeuver, RewardSpec, PUNISHMENT};
 use swoop_core::library::{Closure, Library, PrimitiveSource};
 use swoop_core::maneuver::ManeuverState;
 use swoop_core::primitive::{Primitive, Profile};
@@ -475,6 +475,7 @@ async fn reported_outcomes_update_q_and_the_switch() {
         .report_outcome(pb::ReportOutcomeRequest {
             primitive_id: pid,
             reward: 10.0,
+            ..Default::default()
         })
         .await
         .expect("ReportOutcome")
@@ -486,8 +487,13 @@ async fn reported_outcomes_update_q_and_the_switch() {
     let rest = server
         .post_ok("/v1/outcomes", &json!({"primitive_id": pid, "reward": -100.0}))
         .await;
-    assert_eq!(rest["q"].as_f64().map(f64::to_bits), Some(want.q.to_bits()), "{rest}");
-    assert_eq!(rest["visits"].as_u64(), Some(want.visits));
+    assert_eq!(
+        rest["primitive"]["q"].as_f64().map(f64::to_bits),
+        Some(want.q.to_bits()),
+        "{rest}"
+    );
+    assert_eq!(rest["primitive"]["visits"].as_u64(), Some(want.visits));
+    assert_eq!(rest["counted"], json!(true), "a report without a key always counts");
     let now = server
         .library()
         .get_primitive(pb::GetPrimitiveRequest { id: pid })
@@ -505,6 +511,7 @@ async fn reported_outcomes_update_q_and_the_switch() {
             .report_outcome(pb::ReportOutcomeRequest {
                 primitive_id: pid,
                 reward: -100.0,
+                ..Default::default()
             })
             .await
             .expect("ReportOutcome");
@@ -521,6 +528,125 @@ async fn reported_outcomes_update_q_and_the_switch() {
     let s = stats(&server).await;
     let visits: u64 = library.maneuvers.iter().map(|m| m.episodes()).sum();
     assert_eq!(s.total_visits, visits);
+    server.assert_healthy().await;
+}
+
+/// Outcome reports with an idempotency key count once however often they
+/// are retried, over either transport; a measure must give the reward; the
+/// same key with a different report is refused and changes nothing.
+#[tokio::test]
+async fn a_keyed_outcome_counts_once_and_a_measure_must_give_its_reward() {
+    let dir = TestDir::new();
+    let server = Server::start(&dir).await;
+    let mut library = server.library();
+    library
+        .import_library(pb::ImportLibraryRequest {
+            library_json: handmade_library().to_json(),
+            replace: false,
+        })
+        .await
+        .expect("ImportLibrary");
+    let pid = all_primitive_ids(&server).await[0];
+    let get = |server: &Server| {
+        let mut lib = server.library();
+        async move {
+            lib.get_primitive(pb::GetPrimitiveRequest { id: pid })
+                .await
+                .unwrap()
+                .into_inner()
+        }
+    };
+    let start = get(&server).await;
+    let measure = EpisodeMeasure {
+        time_s: 0.8,
+        mean_deviation_m: 0.02,
+        goal_deviation_m: 0.05,
+        crashed: false,
+    };
+    let reward = RewardSpec::default().reward(&measure).total;
+    let request = pb::ReportOutcomeRequest {
+        primitive_id: pid,
+        reward,
+        measure: Some(pb::OutcomeMeasure {
+            time_s: measure.time_s,
+            mean_deviation_m: measure.mean_deviation_m,
+            goal_deviation_m: measure.goal_deviation_m,
+            crashed: false,
+        }),
+        key: Some(pb::OutcomeKey {
+            vehicle_id: "v-07".into(),
+            flight_id: "f1".into(),
+            turn: 3,
+        }),
+    };
+    let mut want = ActionRecord {
+        primitive: swoop_server::grpc::convert::primitive_in(start.primitive.as_ref().unwrap()),
+        q: start.q,
+        visits: start.visits,
+    };
+    want.update(reward);
+    let first = library.report_outcome(request.clone()).await.unwrap().into_inner();
+    assert!(first.counted);
+    let again = library.report_outcome(request.clone()).await.unwrap().into_inner();
+    assert!(!again.counted, "a retry is answered but not counted");
+    assert_eq!(again.primitive, first.primitive);
+    let body = json!({
+        "primitive_id": pid, "reward": reward,
+        "measure": {"time_s": 0.8, "mean_deviation_m": 0.02, "goal_deviation_m": 0.05},
+        "key": {"vehicle_id": "v-07", "flight_id": "f1", "turn": 3},
+    });
+    let rest = server.post_ok("/v1/outcomes", &body).await;
+    assert_eq!(rest["counted"], json!(false), "{rest}");
+    let now = get(&server).await;
+    assert_eq!((now.q.to_bits(), now.visits), (want.q.to_bits(), want.visits));
+
+    // The same key for another reward: refused on both transports, nothing counted.
+    let mut other = request.clone();
+    other.reward = -100.0;
+    other.measure = None;
+    let refused = library.report_outcome(other).await.unwrap_err();
+    assert_eq!(refused.code(), tonic::Code::FailedPrecondition, "{refused:?}");
+    assert!(
+        refused.message().contains("(v-07, f1, turn 3)"),
+        "{}",
+        refused.message()
+    );
+    let mut body_other = body.clone();
+    body_other["reward"] = json!(-100.0);
+    body_other.as_object_mut().unwrap().remove("measure");
+    let (status, error) = server.post_json("/v1/outcomes", &body_other).await;
+    assert_eq!(status, reqwest::StatusCode::CONFLICT, "{error}");
+    assert_eq!(error["error"]["code"], json!("FAILED_PRECONDITION"));
+
+    // A measure whose reward is not the one reported: refused, naming the reward.
+    let mut wrong = request.clone();
+    wrong.key.as_mut().unwrap().turn = 4;
+    wrong.reward = 1.0;
+    let refused = library.report_outcome(wrong).await.unwrap_err();
+    assert_eq!(refused.code(), tonic::Code::InvalidArgument);
+    assert!(
+        refused.message().starts_with("reward: is not eq 10 of the measure"),
+        "{}",
+        refused.message()
+    );
+
+    // Another turn of the same flight counts, and so does a crashed turn's punishment.
+    let mut next = request.clone();
+    next.key.as_mut().unwrap().turn = 4;
+    next.reward = PUNISHMENT;
+    next.measure.as_mut().unwrap().crashed = true;
+    assert!(library.report_outcome(next).await.unwrap().into_inner().counted);
+    want.update(PUNISHMENT);
+    let now = get(&server).await;
+    assert_eq!((now.q.to_bits(), now.visits), (want.q.to_bits(), want.visits));
+
+    // The keys survive a restart: a retry after it is still not counted.
+    let mut server = server;
+    server.stop().await;
+    let server = Server::start(&dir).await;
+    let again = server.library().report_outcome(request).await.unwrap().into_inner();
+    assert!(!again.counted);
+    assert_eq!(get(&server).await.visits, want.visits);
     server.assert_healthy().await;
 }
 

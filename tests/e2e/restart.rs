@@ -20,6 +20,7 @@ async fn library_survives_a_graceful_restart() {
         .report_outcome(pb::ReportOutcomeRequest {
             primitive_id: m.primitives[0].id,
             reward: 3.25,
+            ..Default::default()
         })
         .await
         .expect("ReportOutcome");

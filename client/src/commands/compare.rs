@@ -7,12 +7,14 @@ use super::primitives::Primitives;
 use super::{closure, load};
 use crate::args::CompareArgs;
 use crate::output::{emit, emit_json};
-use anyhow::Result;
+use crate::plot::{self, flight_figure, Flown};
+use anyhow::{Context, Result};
 use serde::Serialize;
 use std::fmt::Write;
+use std::path::{Path, PathBuf};
 use swoop_core::agent::AgentPilot;
 use swoop_core::library::{Closure, PrimitiveSource};
-use swoop_core::mission::{fly, BaselinePilot, FlightOptions, FlightReport, Mission, MissionConfig};
+use swoop_core::mission::{fly, BaselinePilot, FlightOptions, FlightReport, Mission, MissionConfig, TraceRow};
 
 #[derive(Serialize)]
 struct TurnComparison {
@@ -54,6 +56,38 @@ pub struct Comparison {
     seeds: Vec<SeedRun>,
     baseline_over_seeds: Spread,
     agent_over_seeds: Spread,
+    /// The nominal flights' traces (baseline, agent), kept when asked for.
+    #[serde(skip)]
+    traces: Option<(Vec<TraceRow>, Vec<TraceRow>)>,
+}
+
+impl Comparison {
+    /// Draw the nominal flights (Figs 4–5) into `dir`; needs the traces.
+    pub fn plot(&self, mission: &Mission, dir: &Path) -> Result<PathBuf> {
+        let (baseline, agent) = self
+            .traces
+            .as_ref()
+            .context("the comparison was flown without traces")?;
+        let flights = [
+            Flown {
+                label: "baseline",
+                color: "#555555",
+                report: &self.baseline,
+                trace: baseline,
+            },
+            Flown {
+                label: "agent",
+                color: "#2b6cb0",
+                report: &self.agent,
+                trace: agent,
+            },
+        ];
+        plot::write(
+            dir,
+            &format!("{}-compare.svg", mission.course.name),
+            &flight_figure(mission, &flights),
+        )
+    }
 }
 
 fn improvement(base: Option<f64>, agent: Option<f64>) -> Option<f64> {
@@ -85,7 +119,17 @@ pub fn run(args: CompareArgs) -> Result<()> {
         .speed_scale
         .unwrap_or_else(|| Mission::default_speed_scale(&course));
     let mission = Mission::plan(&course, &vehicle, scale, &MissionConfig::default())?;
-    let comparison = compare(&mission, primitives.source(), &closure(&args.closure), args.seeds);
+    let comparison = compare(
+        &mission,
+        primitives.source(),
+        &closure(&args.closure),
+        args.seeds,
+        args.plot.is_some(),
+    );
+    if let Some(dir) = &args.plot {
+        let path = comparison.plot(&mission, dir)?;
+        eprintln!("swoop: plot written to {}", path.display());
+    }
     if args.json {
         emit_json(&comparison)?;
     } else {
@@ -94,18 +138,30 @@ pub fn run(args: CompareArgs) -> Result<()> {
     primitives.check()
 }
 
-/// Fly baseline and agent (with `source`) nominally and over seeds 1..=`seeds`.
-pub fn compare(mission: &Mission, source: &dyn PrimitiveSource, closure: &Closure, seeds: u64) -> Comparison {
-    let run = |seed: Option<u64>| {
+/// Fly baseline and agent (with `source`) nominally and over seeds
+/// 1..=`seeds`; `keep_traces` keeps the nominal flights' traces for a plot.
+pub fn compare(
+    mission: &Mission,
+    source: &dyn PrimitiveSource,
+    closure: &Closure,
+    seeds: u64,
+    keep_traces: bool,
+) -> Comparison {
+    let run_traced = |seed: Option<u64>, record_trace: bool| {
         let options = FlightOptions {
             seed,
+            record_trace,
             ..FlightOptions::default()
         };
-        let (b, _) = fly(mission, &mut BaselinePilot::new(mission), &options);
-        let (a, _) = fly(mission, &mut AgentPilot::new(mission, source, closure), &options);
+        let b = fly(mission, &mut BaselinePilot::new(mission), &options);
+        let a = fly(mission, &mut AgentPilot::new(mission, source, closure), &options);
         (b, a)
     };
-    let (baseline, agent) = run(None);
+    let run = |seed: Option<u64>| {
+        let ((b, _), (a, _)) = run_traced(seed, false);
+        (b, a)
+    };
+    let ((baseline, baseline_trace), (agent, agent_trace)) = run_traced(None, keep_traces);
     let turns = baseline
         .turns
         .iter()
@@ -146,6 +202,7 @@ pub fn compare(mission: &Mission, source: &dyn PrimitiveSource, closure: &Closur
         agent,
         turns,
         seeds,
+        traces: keep_traces.then_some((baseline_trace, agent_trace)),
     }
 }
 

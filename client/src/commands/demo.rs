@@ -33,6 +33,8 @@ struct DemoReport {
     comparison: Comparison,
     server: Addresses,
     job: JobSummary,
+    /// The SVG of the nominal flights.
+    plot: std::path::PathBuf,
 }
 
 pub fn run(args: DemoArgs) -> Result<()> {
@@ -121,11 +123,16 @@ fn steps(args: &DemoArgs, runtime: &Runtime, server: &RunningServer, say: &dyn F
     ));
     // Flights run on this plain thread: the source blocks on the runtime.
     let source = RemoteLibrary::new(remote, runtime.handle().clone());
-    let comparison = compare(&mission, &source, &closure(&args.closure), args.seeds);
+    let comparison = compare(&mission, &source, &closure(&args.closure), args.seeds, true);
     if !args.json {
         emit(&render(&comparison))?;
     }
     source.check()?;
+    let plot = comparison.plot(&mission, &args.plot)?;
+    say(format!(
+        "== the two flights drawn (top and side view, deviation, turn times): {}",
+        plot.display()
+    ));
     Ok(DemoReport {
         comparison,
         server: Addresses {
@@ -133,5 +140,6 @@ fn steps(args: &DemoArgs, runtime: &Runtime, server: &RunningServer, say: &dyn F
             http: format!("http://{}", server.http_addr),
         },
         job: summary,
+        plot,
     })
 }

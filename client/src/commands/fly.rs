@@ -4,6 +4,7 @@ use super::primitives::Primitives;
 use super::{closure, load};
 use crate::args::{Controller, FlyArgs};
 use crate::output::{emit, emit_json};
+use crate::plot::{self, flight_figure, Flown};
 use crate::summary::flight_summary;
 use anyhow::{Context, Result};
 use std::io::{BufWriter, Write};
@@ -29,7 +30,7 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let mission = Mission::plan(&course, &vehicle, speed_scale, &MissionConfig::default())?;
     let options = FlightOptions {
         seed: args.seed,
-        record_trace: trace_file.is_some(),
+        record_trace: trace_file.is_some() || args.plot.is_some(),
         ..FlightOptions::default()
     };
     let (report, trace) = match &primitives {
@@ -42,6 +43,17 @@ pub fn run(args: FlyArgs) -> Result<()> {
     };
     if let (Some(file), Some(path)) = (trace_file, &args.trace) {
         write_trace(file, &trace).with_context(|| format!("writing trace file {}", path.display()))?;
+    }
+    if let Some(dir) = &args.plot {
+        let flown = Flown {
+            label: &report.controller,
+            color: "#2b6cb0",
+            report: &report,
+            trace: &trace,
+        };
+        let name = format!("{}-{}.svg", mission.course.name, report.controller);
+        let path = plot::write(dir, &name, &flight_figure(&mission, &[flown]))?;
+        eprintln!("swoop: plot written to {}", path.display());
     }
     if args.json {
         emit_json(&report)?;

@@ -1,13 +1,17 @@
 //! The flight loop: physics at a fixed step, the pilot at the control rate,
-//! crash and completion checks every physics step.
+//! crash and completion checks every physics step. A [`Flight`] advances
+//! step by step, so a caller can run it as fast as the CPU allows ([`fly`])
+//! or on a clock (the client's real-time vehicle).
 
+use super::crash::check_crash;
 use super::disturbance::{Disturbance, DisturbanceLevel};
 use super::path::PathTracker;
-use super::pilot::{Authority, Pilot};
+use super::pilot::{Authority, Command, Pilot};
 use super::report::{CrashReason, FlightReport, TurnReport};
 use super::setup::Mission;
+use super::trace::TraceRow;
 use crate::dynamics::{Environment, Quadrotor, State};
-use nalgebra::{UnitQuaternion, Vector3, Vector4};
+use nalgebra::{UnitQuaternion, Vector3};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlightOptions {
@@ -53,219 +57,261 @@ impl Default for FlightOptions {
     }
 }
 
-/// One physics step of the trace (`swoop fly --trace`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TraceRow {
-    pub t_s: f64,
-    pub state: State,
-    pub rotor_cmd_radps: Vector4<f64>,
-    pub reference_m: Vector3<f64>,
-    pub authority: Authority,
-    /// Distance to the nominal path at the last control update.
-    pub deviation_m: f64,
-}
-
-impl TraceRow {
-    pub const CSV_HEADER: &'static str = "t_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,qw,qx,qy,qz,wx_radps,wy_radps,wz_radps,\
-w1_cmd_radps,w2_cmd_radps,w3_cmd_radps,w4_cmd_radps,w1_radps,w2_radps,w3_radps,w4_radps,x_ref_m,y_ref_m,z_ref_m,authority,deviation_m";
-
-    pub fn csv_line(&self) -> String {
-        let s = &self.state;
-        let q = s.attitude.quaternion();
-        let mut out = format!("{:.4}", self.t_s);
-        let values = [
-            s.position_m.x,
-            s.position_m.y,
-            s.position_m.z,
-            s.velocity_mps.x,
-            s.velocity_mps.y,
-            s.velocity_mps.z,
-            q.w,
-            q.i,
-            q.j,
-            q.k,
-            s.body_rate_radps.x,
-            s.body_rate_radps.y,
-            s.body_rate_radps.z,
-        ];
-        for v in values
-            .iter()
-            .chain(self.rotor_cmd_radps.iter())
-            .chain(s.rotor_radps.iter())
-            .chain(self.reference_m.iter())
-        {
-            out.push_str(&format!(",{v:.6}"));
-        }
-        out.push(',');
-        out.push_str(self.authority.as_str());
-        out.push_str(&format!(",{:.6}", self.deviation_m));
-        out
-    }
-}
-
-/// A crash at `p`: out of the bounds, into an obstacle, or a diverged state.
-pub fn check_crash(mission: &Mission, p: &Vector3<f64>) -> Option<CrashReason> {
-    check_crash_with_margin(mission, p, 0.0)
-}
-
-/// [`check_crash`] with the collision sphere grown by `margin_m`.
-pub fn check_crash_with_margin(mission: &Mission, p: &Vector3<f64>, margin_m: f64) -> Option<CrashReason> {
-    if !p.iter().all(|c| c.is_finite()) {
-        return Some(CrashReason::Diverged);
-    }
-    let r = mission.vehicle.collision_radius_m + margin_m;
-    let b = &mission.course.bounds;
-    if (0..3).any(|i| p[i] < b.min[i] + r || p[i] > b.max[i] - r) {
-        return Some(CrashReason::OutOfBounds {
-            position_m: [p.x, p.y, p.z],
-        });
-    }
-    mission
-        .solids
-        .iter()
-        .position(|o| o.distance_to(p) < r)
-        .map(|obstacle| CrashReason::Collision {
-            obstacle,
-            position_m: [p.x, p.y, p.z],
-        })
-}
-
-/// Fly `mission` with `pilot`; returns the report and, if asked for, the trace.
+/// Fly `mission` with `pilot` as fast as the CPU allows; returns the report
+/// and, if asked for, the trace.
 pub fn fly(mission: &Mission, pilot: &mut dyn Pilot, options: &FlightOptions) -> (FlightReport, Vec<TraceRow>) {
-    let mut disturbance = options.seed.map(|s| Disturbance::new(s, options.disturbance));
-    // The simulated airframe may differ from the one the controller assumes.
-    if let (Some(d), Some(k)) = (disturbance.as_mut(), options.mass_scale) {
-        d.mass_scale = k;
-    }
-    let sim = match options.mass_scale.or(disturbance.as_ref().map(|d| d.mass_scale)) {
-        Some(k) => {
-            let mut v = mission.vehicle.clone();
-            v.mass_kg *= k;
-            Quadrotor::new(v)
+    let mut flight = Flight::new(mission, options);
+    while flight.step(pilot) {}
+    flight.finish(pilot)
+}
+
+/// One flight in progress: the simulated airframe, its state, and what the
+/// report will say. Each [`Flight::step`] is one physics step.
+pub struct Flight<'m> {
+    mission: &'m Mission,
+    options: FlightOptions,
+    disturbance: Option<Disturbance>,
+    /// The airframe actually flown (the controller assumes the nominal one).
+    sim: Quadrotor,
+    state: State,
+    step: usize,
+    max_steps: usize,
+    path_len_m: f64,
+    tracker: PathTracker,
+    trace: Vec<TraceRow>,
+    cmd: Option<Command>,
+    dev_sum_m: f64,
+    dev_n: usize,
+    dev_max_m: f64,
+    speed_max_mps: f64,
+    progress_m: f64,
+    deviation_m: f64,
+    entry_times_s: Vec<Option<f64>>,
+    exit_times_s: Vec<Option<f64>>,
+    entry_authority: Vec<Authority>,
+    crash: Option<CrashReason>,
+    navigation_time_s: Option<f64>,
+    over: bool,
+}
+
+impl<'m> Flight<'m> {
+    pub fn new(mission: &'m Mission, options: &FlightOptions) -> Self {
+        let mut disturbance = options.seed.map(|s| Disturbance::new(s, options.disturbance));
+        // The simulated airframe may differ from the one the controller assumes.
+        if let (Some(d), Some(k)) = (disturbance.as_mut(), options.mass_scale) {
+            d.mass_scale = k;
         }
-        None => mission.quad.clone(),
-    };
-    let hover = mission.vehicle.hover_rotor_speed_radps();
-    let heading = mission.path.tangent_at_arc(0.05);
-    let mut state = State::at_rest(mission.course.start, hover);
-    state.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, heading.y.atan2(heading.x));
-    if let Some(d) = &disturbance {
-        state.position_m += d.initial_offset_m;
+        let sim = match options.mass_scale.or(disturbance.as_ref().map(|d| d.mass_scale)) {
+            Some(k) => {
+                let mut v = mission.vehicle.clone();
+                v.mass_kg *= k;
+                Quadrotor::new(v)
+            }
+            None => mission.quad.clone(),
+        };
+        let hover = mission.vehicle.hover_rotor_speed_radps();
+        let heading = mission.path.tangent_at_arc(0.05);
+        let mut state = State::at_rest(mission.course.start, hover);
+        state.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, heading.y.atan2(heading.x));
+        if let Some(d) = &disturbance {
+            state.position_m += d.initial_offset_m;
+        }
+        let nominal_time_s = mission.plan.trajectory.duration_s();
+        let turns = mission.turns.len();
+        Self {
+            mission,
+            options: options.clone(),
+            disturbance,
+            sim,
+            state,
+            step: 0,
+            max_steps: ((nominal_time_s + options.timeout_margin_s) / options.physics_dt_s).ceil() as usize,
+            path_len_m: mission.path.length_m(),
+            tracker: PathTracker::new(),
+            trace: Vec::new(),
+            cmd: None,
+            dev_sum_m: 0.0,
+            dev_n: 0,
+            dev_max_m: 0.0,
+            speed_max_mps: 0.0,
+            progress_m: 0.0,
+            deviation_m: 0.0,
+            entry_times_s: vec![None; turns],
+            exit_times_s: vec![None; turns],
+            entry_authority: vec![Authority::Geometric; turns],
+            crash: None,
+            navigation_time_s: None,
+            over: false,
+        }
     }
 
-    let dt = options.physics_dt_s;
-    let nominal_time_s = mission.plan.trajectory.duration_s();
-    let max_steps = ((nominal_time_s + options.timeout_margin_s) / dt).ceil() as usize;
-    let path_len = mission.path.length_m();
-    let mut tracker = PathTracker::new();
-    let mut trace = Vec::new();
-    let mut cmd = None;
-    let (mut dev_sum, mut dev_n, mut dev_max, mut speed_max) = (0.0, 0usize, 0.0f64, 0.0f64);
-    let mut progress_m = 0.0;
-    let mut deviation_m = 0.0;
-    let mut entry_times = vec![None; mission.turns.len()];
-    let mut exit_times = vec![None; mission.turns.len()];
-    let mut entry_authority = vec![Authority::Geometric; mission.turns.len()];
-    let mut crash = None;
-    let mut navigation_time_s = None;
+    /// Flight time of the next step.
+    pub fn time_s(&self) -> f64 {
+        self.step as f64 * self.options.physics_dt_s
+    }
 
-    for step in 0..max_steps {
-        let t = step as f64 * dt;
-        if step % options.control_every_steps == 0 {
-            let mut estimate = state;
-            if let Some(d) = disturbance.as_mut() {
-                let (dp, dv) = d.estimate_noise();
-                estimate.position_m += dp;
-                estimate.velocity_mps += dv;
-            }
-            let c = pilot.command(mission, t, &estimate);
-            let (deviation, s) = tracker.update(&mission.path, &state.position_m);
-            progress_m = s;
-            deviation_m = deviation;
-            dev_sum += deviation;
-            dev_n += 1;
-            dev_max = dev_max.max(deviation);
-            for (k, turn) in mission.turns.iter().enumerate() {
-                if entry_times[k].is_none() && s >= turn.entry_arc_m {
-                    entry_times[k] = Some(t);
-                    entry_authority[k] = c.authority;
-                }
-                if exit_times[k].is_none() && s >= turn.exit_arc_m {
-                    exit_times[k] = Some(t);
-                }
-            }
-            if deviation > options.max_deviation_m {
-                crash = Some(CrashReason::Deviation {
-                    deviation_m: deviation,
-                    bound_m: options.max_deviation_m,
-                });
-            }
-            cmd = Some(c);
+    /// The true state (not the pilot's noisy estimate).
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Arc length along the nominal path reached at the last control update.
+    pub fn progress_m(&self) -> f64 {
+        self.progress_m
+    }
+
+    /// Completed, crashed or timed out: further steps do nothing.
+    pub fn is_over(&self) -> bool {
+        self.over
+    }
+
+    pub fn crash(&self) -> Option<&CrashReason> {
+        self.crash.as_ref()
+    }
+
+    /// One physics step (and, every `control_every_steps`, one control
+    /// update by `pilot`). `false` once the flight is over.
+    pub fn step(&mut self, pilot: &mut dyn Pilot) -> bool {
+        if self.over {
+            return false;
         }
-        let c = cmd.expect("a command is issued at step 0");
+        if self.step >= self.max_steps {
+            self.over = true;
+            return false;
+        }
+        let mission = self.mission;
+        let t = self.time_s();
+        if self.step % self.options.control_every_steps == 0 {
+            self.control(pilot, t);
+        }
+        let c = self.cmd.expect("a command is issued at step 0");
         let env = Environment {
-            external_force_n: disturbance.as_mut().map_or(Vector3::zeros(), |d| d.gust_force_n(t)),
+            external_force_n: self
+                .disturbance
+                .as_mut()
+                .map_or(Vector3::zeros(), |d| d.gust_force_n(t)),
             ..Environment::default()
         };
-        if crash.is_none() {
-            crash = check_crash(mission, &state.position_m);
+        if self.crash.is_none() {
+            self.crash = check_crash(mission, &self.state.position_m);
         }
-        if crash.is_some() {
-            break;
+        if self.crash.is_some() {
+            self.over = true;
+            return false;
         }
-        if options.record_trace {
-            trace.push(TraceRow {
+        if self.options.record_trace {
+            self.trace.push(TraceRow {
                 t_s: t,
-                state,
+                state: self.state,
                 rotor_cmd_radps: c.rotor_radps,
                 reference_m: c.reference_m,
                 authority: c.authority,
-                deviation_m,
+                deviation_m: self.deviation_m,
             });
         }
-        if progress_m > 0.9 * path_len && (state.position_m - mission.course.goal).norm() <= options.goal_tolerance_m {
-            navigation_time_s = Some(t);
-            break;
+        if self.progress_m > 0.9 * self.path_len_m
+            && (self.state.position_m - mission.course.goal).norm() <= self.options.goal_tolerance_m
+        {
+            self.navigation_time_s = Some(t);
+            self.over = true;
+            return false;
         }
-        state = sim.step(&state, &c.rotor_radps, &env, dt);
-        speed_max = speed_max.max(state.velocity_mps.norm());
+        self.state = self
+            .sim
+            .step(&self.state, &c.rotor_radps, &env, self.options.physics_dt_s);
+        self.speed_max_mps = self.speed_max_mps.max(self.state.velocity_mps.norm());
+        self.step += 1;
+        true
     }
 
-    let turns = mission
-        .turns
-        .iter()
-        .enumerate()
-        .map(|(k, turn)| TurnReport {
-            index: turn.index,
-            entry_time_s: entry_times[k],
-            execution_time_s: match (entry_times[k], exit_times[k]) {
-                (Some(a), Some(b)) => Some(b - a),
-                _ => None,
+    /// Steps until flight time `t_s` is reached or the flight is over;
+    /// `false` once it is over.
+    pub fn advance_to(&mut self, t_s: f64, pilot: &mut dyn Pilot) -> bool {
+        while self.time_s() < t_s - 1e-9 {
+            if !self.step(pilot) {
+                return false;
+            }
+        }
+        !self.over
+    }
+
+    /// The pilot's command from a noisy estimate, and the path bookkeeping.
+    fn control(&mut self, pilot: &mut dyn Pilot, t: f64) {
+        let mission = self.mission;
+        let mut estimate = self.state;
+        if let Some(d) = self.disturbance.as_mut() {
+            let (dp, dv) = d.estimate_noise();
+            estimate.position_m += dp;
+            estimate.velocity_mps += dv;
+        }
+        let c = pilot.command(mission, t, &estimate);
+        let (deviation, s) = self.tracker.update(&mission.path, &self.state.position_m);
+        self.progress_m = s;
+        self.deviation_m = deviation;
+        self.dev_sum_m += deviation;
+        self.dev_n += 1;
+        self.dev_max_m = self.dev_max_m.max(deviation);
+        for (k, turn) in mission.turns.iter().enumerate() {
+            if self.entry_times_s[k].is_none() && s >= turn.entry_arc_m {
+                self.entry_times_s[k] = Some(t);
+                self.entry_authority[k] = c.authority;
+            }
+            if self.exit_times_s[k].is_none() && s >= turn.exit_arc_m {
+                self.exit_times_s[k] = Some(t);
+            }
+        }
+        if deviation > self.options.max_deviation_m {
+            self.crash = Some(CrashReason::Deviation {
+                deviation_m: deviation,
+                bound_m: self.options.max_deviation_m,
+            });
+        }
+        self.cmd = Some(c);
+    }
+
+    /// The report of the flight so far (complete once it is over) and the trace.
+    pub fn finish(self, pilot: &dyn Pilot) -> (FlightReport, Vec<TraceRow>) {
+        let mission = self.mission;
+        let turns = mission
+            .turns
+            .iter()
+            .enumerate()
+            .map(|(k, turn)| TurnReport {
+                index: turn.index,
+                entry_time_s: self.entry_times_s[k],
+                execution_time_s: match (self.entry_times_s[k], self.exit_times_s[k]) {
+                    (Some(a), Some(b)) => Some(b - a),
+                    _ => None,
+                },
+                turn_angle_deg: turn.turn_angle_deg,
+                altitude_change_m: turn.altitude_change_m,
+                nominal_entry_speed_mps: mission.plan.trajectory.sample(turn.entry_ref_time_s).vel.norm(),
+                authority: self.entry_authority[k].as_str().to_string(),
+                confident: pilot.turn_decision(k).map(|d| d.confident),
+                decision: pilot.turn_decision(k),
+            })
+            .collect();
+        let report = FlightReport {
+            course: mission.course.name.clone(),
+            controller: pilot.controller_name().to_string(),
+            completed: self.navigation_time_s.is_some(),
+            crashed: self.crash.is_some(),
+            crash_reason: self.crash.as_ref().map(|c| c.to_string()),
+            crash: self.crash,
+            navigation_time_s: self.navigation_time_s,
+            nominal_time_s: mission.plan.trajectory.duration_s(),
+            max_speed_mps: self.speed_max_mps,
+            mean_deviation_m: if self.dev_n > 0 {
+                self.dev_sum_m / self.dev_n as f64
+            } else {
+                0.0
             },
-            turn_angle_deg: turn.turn_angle_deg,
-            altitude_change_m: turn.altitude_change_m,
-            nominal_entry_speed_mps: mission.plan.trajectory.sample(turn.entry_ref_time_s).vel.norm(),
-            authority: entry_authority[k].as_str().to_string(),
-            confident: pilot.turn_decision(k).map(|d| d.confident),
-            decision: pilot.turn_decision(k),
-        })
-        .collect();
-    let report = FlightReport {
-        course: mission.course.name.clone(),
-        controller: pilot.controller_name().to_string(),
-        completed: navigation_time_s.is_some(),
-        crashed: crash.is_some(),
-        crash_reason: crash.as_ref().map(|c| c.to_string()),
-        crash,
-        navigation_time_s,
-        nominal_time_s,
-        max_speed_mps: speed_max,
-        mean_deviation_m: if dev_n > 0 { dev_sum / dev_n as f64 } else { 0.0 },
-        max_deviation_m: dev_max,
-        speed_scale: mission.speed_scale,
-        seed: options.seed,
-        path_length_m: path_len,
-        turns,
-    };
-    (report, trace)
+            max_deviation_m: self.dev_max_m,
+            speed_scale: mission.speed_scale,
+            seed: self.options.seed,
+            path_length_m: self.path_len_m,
+            turns,
+        };
+        (report, self.trace)
+    }
 }

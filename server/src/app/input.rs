@@ -5,11 +5,12 @@
 //! messages naming the same fields.
 
 use super::error::{AppError, AppResult};
-use crate::model::{JobSpec, Range, TrainingTarget};
+use crate::model::{JobSpec, OutcomeKey, Range, ReportedOutcome, TrainingTarget};
 use crate::rest::schema;
 use serde::Deserialize;
 use swoop_core::course::BUILTIN;
 use swoop_core::learning::LearnedManeuver;
+use swoop_core::learning::{EpisodeMeasure, RewardSpec, BEST, PUNISHMENT};
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::{ManeuverState, SHAPE_POINTS};
 use swoop_core::Vector3;
@@ -172,6 +173,144 @@ pub struct ReportOutcomeInput {
     /// The reward, in [-100, 10] (the range of eq 10).
     #[schema(schema_with = schema::reward)]
     pub reward: f64,
+    /// What the vehicle measured flying the primitive; when given, `reward`
+    /// must be eq 10 of it (the server checks, so a fleet's reports and a
+    /// training job's episodes score alike).
+    #[serde(default)]
+    #[schema(nullable = false)]
+    pub measure: Option<OutcomeMeasureInput>,
+    /// Idempotency key: a report whose key was counted before is answered
+    /// with the primitive as it stands and not counted again. Without a key,
+    /// every report counts.
+    #[serde(default)]
+    #[schema(nullable = false)]
+    pub key: Option<OutcomeKeyInput>,
+}
+
+/// What a vehicle measured over one primitive-flown turn (eqs 11–13).
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(as = OutcomeMeasure)]
+pub struct OutcomeMeasureInput {
+    /// Execution time T of the primitive (s), > 0.
+    #[schema(exclusive_minimum = 0.0, maximum = 1000.0)]
+    pub time_s: f64,
+    /// Mean deviation σ from the path the primitive should fly (m), ≥ 0.
+    #[schema(minimum = 0.0, maximum = 1000.0)]
+    pub mean_deviation_m: f64,
+    /// Distance δ from the local goal at the hand-back (m), ≥ 0.
+    #[schema(minimum = 0.0, maximum = 1000.0)]
+    pub goal_deviation_m: f64,
+    /// The turn ended in a crash (the reward is then the punishment).
+    #[serde(default)]
+    pub crashed: bool,
+}
+
+/// Which report this is: the vehicle, its flight and the turn. Ids are 1–64
+/// characters of letters, digits and `-_.:`.
+#[derive(Debug, Clone, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(as = OutcomeKey)]
+pub struct OutcomeKeyInput {
+    #[schema(min_length = 1, max_length = 64, pattern = "^[A-Za-z0-9._:-]+$")]
+    pub vehicle_id: String,
+    #[schema(min_length = 1, max_length = 64, pattern = "^[A-Za-z0-9._:-]+$")]
+    pub flight_id: String,
+    /// The turn's index along the course.
+    #[serde(deserialize_with = "whole::int")]
+    #[schema(minimum = 0, maximum = 4_294_967_295_u32)]
+    pub turn: u32,
+}
+
+/// Longest vehicle or flight id of an outcome key.
+pub const MAX_OUTCOME_ID_CHARS: usize = 64;
+/// Largest T, σ or δ a measure may give: far past any bound of Table II,
+/// small enough to store and compare exactly.
+pub const MAX_MEASURE_VALUE: f64 = 1000.0;
+
+impl OutcomeKeyInput {
+    pub fn parse(&self) -> AppResult<OutcomeKey> {
+        Ok(OutcomeKey {
+            vehicle_id: outcome_id("key.vehicle_id", &self.vehicle_id)?,
+            flight_id: outcome_id("key.flight_id", &self.flight_id)?,
+            turn: self.turn,
+        })
+    }
+}
+
+fn outcome_id(field: &str, v: &str) -> AppResult<String> {
+    if v.is_empty() || v.chars().count() > MAX_OUTCOME_ID_CHARS {
+        return Err(AppError::invalid(
+            field,
+            format!(
+                "must be 1 to {MAX_OUTCOME_ID_CHARS} characters, got {}",
+                v.chars().count()
+            ),
+        ));
+    }
+    if let Some(c) = v.chars().find(|c| !(c.is_ascii_alphanumeric() || "-_.:".contains(*c))) {
+        return Err(AppError::invalid(
+            field,
+            format!("may hold only letters, digits and -_.:, got {c:?}"),
+        ));
+    }
+    Ok(v.to_string())
+}
+
+impl OutcomeMeasureInput {
+    pub fn parse(&self) -> AppResult<EpisodeMeasure> {
+        let value = |field: &str, v: f64| -> AppResult<f64> {
+            let v = finite(field, v)?;
+            if !(0.0..=MAX_MEASURE_VALUE).contains(&v) {
+                return Err(AppError::invalid(
+                    field,
+                    format!("must be in [0, {MAX_MEASURE_VALUE}], got {v}"),
+                ));
+            }
+            Ok(v)
+        };
+        let time_s = value("measure.time_s", self.time_s)?;
+        if time_s == 0.0 {
+            return Err(AppError::invalid("measure.time_s", "must be positive, got 0"));
+        }
+        Ok(EpisodeMeasure {
+            time_s,
+            mean_deviation_m: value("measure.mean_deviation_m", self.mean_deviation_m)?,
+            goal_deviation_m: value("measure.goal_deviation_m", self.goal_deviation_m)?,
+            crashed: self.crashed,
+        })
+    }
+}
+
+impl ReportOutcomeInput {
+    /// The report, with the reward checked against the measure when one is given.
+    pub fn parse(&self) -> AppResult<ReportedOutcome> {
+        let primitive_id = id("primitive_id", self.primitive_id)?;
+        let reward = finite("reward", self.reward)?;
+        if !(PUNISHMENT..=BEST).contains(&reward) {
+            return Err(AppError::invalid(
+                "reward",
+                format!("must be in [{PUNISHMENT}, {BEST}] (the range of eq 10), got {reward}"),
+            ));
+        }
+        let measure = self.measure.as_ref().map(OutcomeMeasureInput::parse).transpose()?;
+        if let Some(m) = &measure {
+            let expected = RewardSpec::default().reward(m).total;
+            // The vehicle computes the same formula; allow only rounding.
+            if (reward - expected).abs() > 1e-9 * expected.abs().max(1.0) {
+                return Err(AppError::invalid(
+                    "reward",
+                    format!("is not eq 10 of the measure: the measure gives {expected}, the report says {reward}"),
+                ));
+            }
+        }
+        Ok(ReportedOutcome {
+            primitive_id,
+            reward,
+            measure,
+            key: self.key.as_ref().map(OutcomeKeyInput::parse).transpose()?,
+        })
+    }
 }
 
 /// What to learn and how: exactly one of `course` and `catalog`; absent or

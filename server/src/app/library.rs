@@ -8,10 +8,9 @@ use super::input::{
 use super::{App, AppError, AppResult};
 use crate::index::Lookup;
 use crate::metrics::Gauges;
-use crate::model::{LibraryStats, ManeuverRecord, Page, PrimitiveRecord};
-use crate::store::ManeuverFilter;
+use crate::model::{LibraryStats, ManeuverRecord, OutcomeReceipt, Page, PrimitiveRecord};
+use crate::store::{ManeuverFilter, OutcomeStored};
 use std::sync::Arc;
-use swoop_core::learning::{BEST, PUNISHMENT};
 
 /// The switch's answer for one state (eq 14), with what explains it: the
 /// index's own answer.
@@ -173,23 +172,29 @@ impl App {
         Ok(summary)
     }
 
-    pub async fn report_outcome(&self, req: &ReportOutcomeInput) -> AppResult<PrimitiveRecord> {
-        let pid = id("primitive_id", req.primitive_id)?;
-        let reward = input::finite("reward", req.reward)?;
-        if !(PUNISHMENT..=BEST).contains(&reward) {
-            return Err(AppError::invalid(
-                "reward",
-                format!("must be in [{PUNISHMENT}, {BEST}] (the range of eq 10), got {reward}"),
-            ));
-        }
+    /// Eq 7 for a vehicle's report, counted once per idempotency key.
+    pub async fn report_outcome(&self, req: &ReportOutcomeInput) -> AppResult<OutcomeReceipt> {
+        let report = req.parse()?;
         let _writes = self.library_writes.lock().await;
-        let p = self
-            .store
-            .report_outcome(pid, reward)
-            .await?
-            .ok_or_else(|| AppError::not_found("primitive", pid))?;
-        self.index.update_action(p.maneuver_id, p.id, p.q, p.visits);
-        Ok(p)
+        match self.store.report_outcome(&report).await? {
+            OutcomeStored::Counted(p) => {
+                self.index.update_action(p.maneuver_id, p.id, p.q, p.visits);
+                Ok(OutcomeReceipt {
+                    primitive: p,
+                    counted: true,
+                })
+            }
+            OutcomeStored::Repeated(p) => Ok(OutcomeReceipt {
+                primitive: p,
+                counted: false,
+            }),
+            OutcomeStored::KeyReused { primitive_id, reward } => Err(AppError::Conflict(format!(
+                "key: the outcome {} was reported before for primitive {primitive_id} with reward {reward}; \
+                 a retry must repeat the report exactly",
+                report.key.as_ref().map(ToString::to_string).unwrap_or_default()
+            ))),
+            OutcomeStored::NotFound => Err(AppError::not_found("primitive", report.primitive_id)),
+        }
     }
 
     /// The gauges `/metrics` shows beside the request counters.

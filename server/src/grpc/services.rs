@@ -3,8 +3,8 @@
 use super::convert::*;
 use super::error::status;
 use crate::app::input::{
-    BatchLookupInput, ImportInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput, PlanInput,
-    ReportOutcomeInput, SubmitJobInput,
+    BatchLookupInput, ImportInput, ListJobsInput, ListManeuversInput, ListPrimitivesInput, LookupInput,
+    OutcomeKeyInput, OutcomeMeasureInput, PlanInput, ReportOutcomeInput, SubmitJobInput,
 };
 use crate::app::{App, AppError, ExportChunk};
 use bytes::Bytes;
@@ -156,10 +156,22 @@ impl pb::library_service_server::LibraryService for Api {
         let input = ReportOutcomeInput {
             primitive_id: r.primitive_id,
             reward: r.reward,
+            measure: r.measure.map(|m| OutcomeMeasureInput {
+                time_s: m.time_s,
+                mean_deviation_m: m.mean_deviation_m,
+                goal_deviation_m: m.goal_deviation_m,
+                crashed: m.crashed,
+            }),
+            key: r.key.map(|k| OutcomeKeyInput {
+                vehicle_id: k.vehicle_id,
+                flight_id: k.flight_id,
+                turn: k.turn,
+            }),
         };
-        let p = self.app.report_outcome(&input).await.map_err(status)?;
+        let receipt = self.app.report_outcome(&input).await.map_err(status)?;
         Ok(Response::new(pb::ReportOutcomeResponse {
-            primitive: Some(primitive_record_out(&p)),
+            primitive: Some(primitive_record_out(&receipt.primitive)),
+            counted: receipt.counted,
         }))
     }
 }

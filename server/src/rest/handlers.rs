@@ -9,7 +9,7 @@ use crate::app::input::{
     ReportOutcomeInput, SubmitJobInput,
 };
 use crate::app::{App, AppError, LookupAnswer, PlanAnswer};
-use crate::model::{JobRecord, LibraryStats, ManeuverRecord, PrimitiveRecord};
+use crate::model::{JobRecord, LibraryStats, ManeuverRecord, OutcomeReceipt, PrimitiveRecord};
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
@@ -238,14 +238,17 @@ pub async fn get_primitive(State(app): AppState, Path(id): Path<String>) -> ApiR
 
 /// Report a reward observed flying a primitive
 ///
-/// Folds the reward into the primitive's Q (eq 7) and answers the updated primitive.
+/// Folds the reward into the primitive's Q (eq 7) and answers the updated
+/// primitive. With a `measure`, the reward must be eq 10 of it; with a `key`,
+/// a retried report is answered but not counted again (`counted: false`),
+/// and a different report under a counted key is a 409.
 #[utoipa::path(post, path = "/v1/outcomes", operation_id = "reportOutcome", tag = TAG_LIBRARY,
     request_body = ReportOutcomeInput,
-    responses((status = 200, description = "The primitive with its new Q and visit count.", body = PrimitiveRecord)))]
+    responses((status = 200, description = "The primitive with its new Q and visit count, and whether this report counted.", body = OutcomeReceipt)))]
 pub async fn report_outcome(
     State(app): AppState,
     Body(input): Body<ReportOutcomeInput>,
-) -> ApiResult<Json<PrimitiveRecord>> {
+) -> ApiResult<Json<OutcomeReceipt>> {
     Ok(Json(app.report_outcome(&input).await?))
 }
 

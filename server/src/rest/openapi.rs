@@ -121,7 +121,7 @@ const NOT_FOUND: SharedError = SharedError {
 const CONFLICT: SharedError = SharedError {
     name: "FailedPrecondition",
     status: "409",
-    description: "FAILED_PRECONDITION: the service's state forbids it now (replacing the library while a job runs).",
+    description: "FAILED_PRECONDITION: the service's state forbids it (replacing the library while a job runs; an outcome key already counted for another report).",
     retry_after: false,
 };
 const TOO_LARGE: SharedError = SharedError {
@@ -185,7 +185,10 @@ fn shared_errors(method: &str, path: &str, role: Option<Role>, takes_input: bool
     if path.contains("{id}") || matches!((method, path), ("get", "/v1/primitives") | ("post", "/v1/outcomes")) {
         out.push(&NOT_FOUND);
     }
-    if (method, path) == ("post", "/v1/library/import") {
+    if matches!(
+        (method, path),
+        ("post", "/v1/library/import") | ("post", "/v1/outcomes")
+    ) {
         out.push(&CONFLICT);
     }
     if method == "post" {

@@ -6,7 +6,7 @@ use super::rows::{primitive_of, profile_to_text, shape_to_text, state_of};
 use super::time::now_rfc3339;
 use super::{Store, StoreError, StoreResult};
 use crate::index::{IndexedAction, IndexedManeuver};
-use crate::model::{LibraryStats, ManeuverRecord, PrimitiveRecord, Range};
+use crate::model::{LibraryStats, ManeuverRecord, PrimitiveRecord, Range, ReportedOutcome};
 use sqlx::sqlite::SqliteRow;
 use sqlx::{AssertSqlSafe, Row, Sqlite, Transaction};
 use swoop_core::learning::{ActionRecord, LearnedManeuver};
@@ -402,15 +402,42 @@ impl Store {
         Ok(out)
     }
 
-    /// Eq (7) for one more observed reward of a primitive.
-    pub async fn report_outcome(&self, primitive_id: i64, reward: f64) -> StoreResult<Option<PrimitiveRecord>> {
+    /// Eq (7) for one more observed reward of a primitive, once per key: the
+    /// key's row and the new Q commit in one transaction, so a retried
+    /// report can never count twice, even across a crash.
+    pub async fn report_outcome(&self, report: &ReportedOutcome) -> StoreResult<OutcomeStored> {
         let mut tx = self.write.begin().await?;
+        if let Some(key) = &report.key {
+            let previous = sqlx::query(
+                "SELECT primitive_id, reward FROM outcome_reports WHERE vehicle_id = ? AND flight_id = ? AND turn = ?",
+            )
+            .bind(&key.vehicle_id)
+            .bind(&key.flight_id)
+            .bind(key.turn as i64)
+            .fetch_optional(&mut *tx)
+            .await?;
+            if let Some(row) = previous {
+                let primitive_id: i64 = row.try_get("primitive_id")?;
+                let reward: f64 = row.try_get("reward")?;
+                if primitive_id != report.primitive_id || reward.to_bits() != report.reward.to_bits() {
+                    return Ok(OutcomeStored::KeyReused { primitive_id, reward });
+                }
+                let current = sqlx::query("SELECT * FROM primitives WHERE id = ?")
+                    .bind(primitive_id)
+                    .fetch_optional(&mut *tx)
+                    .await?;
+                return Ok(match current {
+                    Some(row) => OutcomeStored::Repeated(primitive_of(&row)?),
+                    None => OutcomeStored::NotFound,
+                });
+            }
+        }
         let Some(row) = sqlx::query("SELECT * FROM primitives WHERE id = ?")
-            .bind(primitive_id)
+            .bind(report.primitive_id)
             .fetch_optional(&mut *tx)
             .await?
         else {
-            return Ok(None);
+            return Ok(OutcomeStored::NotFound);
         };
         let mut p = primitive_of(&row)?;
         let mut record = ActionRecord {
@@ -418,18 +445,60 @@ impl Store {
             q: p.q,
             visits: p.visits,
         };
-        record.update(reward);
+        record.update(report.reward);
         sqlx::query("UPDATE primitives SET q = ?, visits = ? WHERE id = ?")
             .bind(record.q)
             .bind(record.visits as i64)
-            .bind(primitive_id)
+            .bind(report.primitive_id)
             .execute(&mut *tx)
             .await?;
+        if let Some(key) = &report.key {
+            let m = report.measure.as_ref();
+            sqlx::query(
+                "INSERT INTO outcome_reports (vehicle_id, flight_id, turn, primitive_id, reward, time_s, \
+                 mean_deviation_m, goal_deviation_m, crashed, reported_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            )
+            .bind(&key.vehicle_id)
+            .bind(&key.flight_id)
+            .bind(key.turn as i64)
+            .bind(report.primitive_id)
+            .bind(report.reward)
+            .bind(m.map(|m| m.time_s))
+            .bind(m.map(|m| m.mean_deviation_m))
+            .bind(m.map(|m| m.goal_deviation_m))
+            .bind(m.map(|m| m.crashed))
+            .bind(now_rfc3339())
+            .execute(&mut *tx)
+            .await?;
+        }
         tx.commit().await?;
         p.q = record.q;
         p.visits = record.visits;
-        Ok(Some(p))
+        Ok(OutcomeStored::Counted(p))
     }
+
+    /// How many outcome reports the store has counted (with a key).
+    pub async fn outcome_report_count(&self) -> StoreResult<u64> {
+        let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM outcome_reports")
+            .fetch_one(&self.read)
+            .await?;
+        Ok(n as u64)
+    }
+}
+
+/// What became of an outcome report.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OutcomeStored {
+    /// Folded into the primitive's Q: the primitive after it.
+    Counted(PrimitiveRecord),
+    /// A retry of a report counted before: the primitive as it stands.
+    Repeated(PrimitiveRecord),
+    /// The key was counted before for another primitive or reward.
+    KeyReused {
+        primitive_id: i64,
+        reward: f64,
+    },
+    NotFound,
 }
 
 fn learned_of(m: IndexedManeuver) -> LearnedManeuver {

@@ -18,7 +18,7 @@ pub mod time;
 pub use export::ExportPage;
 pub use import::{BatchWritten, ImportBatch, ImportTx};
 pub use jobs::{ClaimedJob, ItemCommit, JobListFilter};
-pub use maneuvers::{Imported, ManeuverFilter, NewManeuver};
+pub use maneuvers::{Imported, ManeuverFilter, NewManeuver, OutcomeStored};
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 use std::str::FromStr;

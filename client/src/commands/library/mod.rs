@@ -2,6 +2,7 @@
 //! portable file. One connection per command; every subcommand has `--json`.
 
 mod list;
+mod plot;
 mod show;
 mod stats;
 mod synth;
@@ -23,6 +24,7 @@ pub fn run(args: LibraryArgs) -> Result<()> {
             LibraryCommand::Stats => stats::run(&remote, args.json).await,
             LibraryCommand::Ls(list) => list::run(&remote, list, args.json).await,
             LibraryCommand::Show { id } => show::run(&remote, *id, args.json).await,
+            LibraryCommand::Plot { maneuver, out } => plot::run(&remote, *maneuver, out, args.json).await,
             LibraryCommand::Export { file } => transfer::export(&remote, file, args.json).await,
             LibraryCommand::Import { file, replace } => transfer::import(&remote, file, *replace, args.json).await,
             LibraryCommand::Synth(_) => unreachable!("synth runs without a server"),
