@@ -223,7 +223,7 @@ pub struct SynthArgs {
     /// clustered: thousands of states within a few ε of each of 32 turns;
     /// catalog: loosely around every turn; uniform: evenly over the state bounds.
     #[arg(long, default_value = "clustered", value_parser = parse_distribution)]
-    pub distribution: swoop_core::library::synth::Distribution,
+    pub distribution: swoop_core::synth::Distribution,
     /// Actions per maneuver (1-10); default: 1 to 10, mean about 2.5.
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u8).range(1..=10))]
     pub actions_per_maneuver: Option<u8>,
@@ -232,8 +232,8 @@ pub struct SynthArgs {
     pub vehicle: Option<PathBuf>,
 }
 
-fn parse_distribution(s: &str) -> Result<swoop_core::library::synth::Distribution, String> {
-    swoop_core::library::synth::Distribution::parse(s)
+fn parse_distribution(s: &str) -> Result<swoop_core::synth::Distribution, String> {
+    swoop_core::synth::Distribution::parse(s)
 }
 
 #[derive(Debug, Args)]
@@ -351,7 +351,7 @@ pub struct BenchLookupArgs {
     /// Synthetic states (without --states): clustered, catalog or uniform, drawn
     /// as `library synth` draws them (same seed and distribution: the same states).
     #[arg(long, default_value = "clustered", value_parser = parse_distribution, conflicts_with = "states")]
-    pub distribution: swoop_core::library::synth::Distribution,
+    pub distribution: swoop_core::synth::Distribution,
     /// Seed of the synthetic states and of --shuffle.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -8,8 +8,8 @@ mod support;
 use std::path::Path;
 use std::process::Output;
 use support::{json, stderr, swoop, TestServer};
-use swoop_core::library::synth::{turn_families, Distribution, Synth, SynthSpec};
 use swoop_core::library::{Closure, Library};
+use swoop_core::synth::{turn_families, Distribution, Synth, SynthSpec};
 use swoop_core::vehicle::Vehicle;
 
 /// A few hundred clustered maneuvers, as `swoop library synth --seed 0` draws them.

@@ -6,6 +6,7 @@ pub mod agent;
 pub mod bezier;
 pub mod control;
 pub mod course;
+pub mod decision;
 pub mod dynamics;
 pub mod geometry;
 pub mod learning;
@@ -14,6 +15,7 @@ pub mod maneuver;
 pub mod mission;
 pub mod planning;
 pub mod primitive;
+pub mod synth;
 pub mod trajectory;
 pub mod vehicle;
 

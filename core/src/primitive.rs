@@ -74,6 +74,18 @@ impl Profile {
         }
         m
     }
+
+    /// The profile scaled down (just inside) to peak at `bound` when it
+    /// exceeds it, so a sampled or refined curve keeps eq (9)'s limits
+    /// without changing its shape; unchanged otherwise.
+    pub fn clamped(self, bound: f64) -> Profile {
+        let peak = self.max_abs();
+        if peak > bound {
+            Profile(self.0.iter().map(|v| v * bound / peak * 0.999_999).collect())
+        } else {
+            self
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

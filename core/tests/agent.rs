@@ -7,10 +7,8 @@ use nalgebra::Vector3;
 use swoop_core::agent::{AgentConfig, AgentPilot, MAX_ROLLOUT_RECOVERY_S};
 use swoop_core::course::Course;
 use swoop_core::geometry::Aabb;
-use swoop_core::learning::{
-    course_turns, flatness_prior, refine_prior, states_met, ActionRecord, EpisodeConfig, LearnedManeuver, RefineConfig,
-};
-use swoop_core::library::{Closure, Library};
+use swoop_core::learning::{course_turns, flatness_prior, refine_prior, states_met, EpisodeConfig, RefineConfig};
+use swoop_core::library::{ActionRecord, Closure, LearnedManeuver, Library};
 use swoop_core::maneuver::Maneuver;
 use swoop_core::mission::{fly, BaselinePilot, FlightOptions, Mission, MissionConfig, PathTracker};
 use swoop_core::primitive::{Primitive, Profile};

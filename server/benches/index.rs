@@ -7,9 +7,9 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
-use swoop_core::library::synth::{vehicle_queries, Distribution};
 use swoop_core::library::Closure;
 use swoop_core::maneuver::ManeuverState;
+use swoop_core::synth::{vehicle_queries, Distribution};
 use swoop_server::index::{synthetic, IndexedManeuver, StateIndex};
 
 fn percentiles(index: &StateIndex, queries: &[ManeuverState]) -> String {

@@ -9,8 +9,8 @@
 
 use std::hint::black_box;
 use std::time::Instant;
-use swoop_core::library::synth::{vehicle_queries, Distribution};
 use swoop_core::library::Closure;
+use swoop_core::synth::{vehicle_queries, Distribution};
 use swoop_server::index::{synthetic, IndexedManeuver, StateIndex};
 
 fn main() -> Result<(), String> {

@@ -4,7 +4,7 @@
 
 use crate::support::*;
 use serde_json::{json, Value};
-use swoop_core::learning::{ActionRecord, LearnedManeuver};
+use swoop_core::library::{ActionRecord, LearnedManeuver};
 use swoop_core::library::{Closure, Library, PrimitiveSource};
 use swoop_core::maneuver::ManeuverState;
 use swoop_core::primitive::{Primitive, Profile};
@@ -60,11 +60,16 @@ fn swift_positive(m: &pb::Maneuver) -> Option<&pb::PrimitiveRecord> {
 
 /// Core's brute-force decision over the exported library, as the answer the
 /// server must give (ids by export order = id order).
-fn expected(library: &Library, state: &pb::ManeuverState) -> swoop_core::library::Decision {
+fn expected(library: &Library, state: &pb::ManeuverState) -> swoop_core::decision::Decision {
     library.decide(&core_state(state), &Closure::default())
 }
 
-fn assert_matches_core(answer: &pb::LookupResponse, decision: &swoop_core::library::Decision, ids: &[i64], what: &str) {
+fn assert_matches_core(
+    answer: &pb::LookupResponse,
+    decision: &swoop_core::decision::Decision,
+    ids: &[i64],
+    what: &str,
+) {
     assert_eq!(answer.confident, decision.confident, "{what}");
     assert_eq!(answer.maneuver_id, decision.maneuver_index.map(|i| ids[i]), "{what}");
     assert_eq!(answer.maneuver_label, decision.maneuver_label, "{what}");

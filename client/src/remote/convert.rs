@@ -3,7 +3,8 @@
 //! What comes from the network is checked before the simulator flies it.
 
 use anyhow::{anyhow, Result};
-use swoop_core::library::{Closure, Decision};
+use swoop_core::decision::Decision;
+use swoop_core::library::Closure;
 use swoop_core::maneuver::{ManeuverState, StateDistance};
 use swoop_core::primitive::{Primitive, Profile};
 use swoop_proto::v1 as pb;

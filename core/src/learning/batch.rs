@@ -3,9 +3,9 @@
 //! and the maneuver's position, so the result does not depend on the number
 //! of threads or their timing.
 
-use super::trainer::{learn_maneuver, LearnedManeuver, LearningConfig};
+use super::trainer::{learn_maneuver, LearningConfig};
 use crate::dynamics::Quadrotor;
-use crate::library::Library;
+use crate::library::{LearnedManeuver, Library};
 use crate::maneuver::Maneuver;
 use std::sync::atomic::{AtomicUsize, Ordering};
 

@@ -22,7 +22,8 @@
 //! library learns is still eq (7)'s running mean over disturbed episodes.
 
 use super::episode::{entry_state, EpisodeConfig};
-use super::sampler::{clamp_profile, timed_guide};
+use super::guide::timed_guide;
+use super::sampler::{flatness_prior, SamplerConfig};
 use crate::control::{GeometricController, PrimitiveFlyer, Reference};
 use crate::dynamics::{allocate, Environment, Quadrotor};
 use crate::maneuver::{Maneuver, RECOVERY_SAMPLE_S};
@@ -87,9 +88,9 @@ fn with_values(p: &Primitive, v: &[f64]) -> Primitive {
     let (a, b) = (p.roll_rad.0.len(), p.pitch_rad.0.len());
     Primitive {
         duration_s: p.duration_s,
-        roll_rad: clamp_profile(Profile(v[..a].to_vec()), MAX_TILT_RAD),
-        pitch_rad: clamp_profile(Profile(v[a..a + b].to_vec()), MAX_TILT_RAD),
-        yaw_rate_radps: clamp_profile(Profile(v[a + b..].to_vec()), MAX_YAW_RATE_RADPS),
+        roll_rad: Profile(v[..a].to_vec()).clamped(MAX_TILT_RAD),
+        pitch_rad: Profile(v[a..a + b].to_vec()).clamped(MAX_TILT_RAD),
+        yaw_rate_radps: Profile(v[a + b..].to_vec()).clamped(MAX_YAW_RATE_RADPS),
     }
 }
 
@@ -212,4 +213,39 @@ pub fn refine_prior(
         }
     }
     with_values(prior, &x)
+}
+
+/// Acceleration budgets of the refined priors, spread over the config's range.
+pub const REFINED_LADDER_STEPS: usize = 5;
+
+/// The first fresh actions of a maneuver: flatness priors at
+/// `REFINED_LADDER_STEPS` acceleration budgets from gentle to hard, each
+/// quadratic then linear, refined against a disturbance-free simulation.
+/// Deterministic: they draw nothing from the learner's random stream.
+pub fn refined_priors(
+    quad: &Quadrotor,
+    m: &Maneuver,
+    config: &SamplerConfig,
+    episode: &EpisodeConfig,
+) -> Vec<Primitive> {
+    if config.refine_iterations == 0 {
+        return Vec::new();
+    }
+    let refine = RefineConfig {
+        iterations: config.refine_iterations,
+    };
+    let mut out = Vec::new();
+    for i in 0..REFINED_LADDER_STEPS {
+        let f = i as f64 / (REFINED_LADDER_STEPS - 1) as f64;
+        let accel = config.accel_min_mps2 + f * (config.accel_max_mps2 - config.accel_min_mps2);
+        for degree in [2, 1] {
+            if let Some(prior) = flatness_prior(m, accel, degree) {
+                let refined = refine_prior(quad, m, &prior, accel, episode, &refine);
+                if refined.validate().is_ok() {
+                    out.push(refined);
+                }
+            }
+        }
+    }
+    out
 }

@@ -8,16 +8,14 @@
 //!   flatness and fitted with a linear or quadratic Bézier curve;
 //! * first of all, a ladder of such priors at five acceleration budgets,
 //!   each *refined* by a few Levenberg–Marquardt steps against a
-//!   disturbance-free simulation ([`super::refine`]);
+//!   disturbance-free simulation ([`super::refine`], where the ladder is built);
 //! * a *perturbation* of the best action explored so far: Gaussian steps on
 //!   its control values and duration, sometimes changing its degree.
 //!
 //! Every value stays inside eq (9)'s bounds and Table II's duration range.
 
-use super::episode::EpisodeConfig;
-use super::refine::{refine_prior, RefineConfig};
+use super::guide::timed_guide;
 use crate::bezier::bernstein;
-use crate::dynamics::Quadrotor;
 use crate::maneuver::Maneuver;
 use crate::primitive::{Primitive, Profile, MAX_DURATION_S, MAX_TILT_RAD, MAX_YAW_RATE_RADPS, MIN_DURATION_S};
 use crate::vehicle::STANDARD_GRAVITY_MPS2;
@@ -47,9 +45,6 @@ fn default_refine_iterations() -> usize {
     3
 }
 
-/// Acceleration budgets of the refined priors, spread over the config's range.
-pub const REFINED_LADDER_STEPS: usize = 5;
-
 impl Default for SamplerConfig {
     fn default() -> Self {
         Self {
@@ -64,38 +59,6 @@ impl Default for SamplerConfig {
     }
 }
 
-/// The first fresh actions of a maneuver: flatness priors at
-/// `REFINED_LADDER_STEPS` acceleration budgets from gentle to hard, each
-/// quadratic then linear, refined against a disturbance-free simulation.
-/// Deterministic: they draw nothing from the learner's random stream.
-pub fn refined_priors(
-    quad: &Quadrotor,
-    m: &Maneuver,
-    config: &SamplerConfig,
-    episode: &EpisodeConfig,
-) -> Vec<Primitive> {
-    if config.refine_iterations == 0 {
-        return Vec::new();
-    }
-    let refine = RefineConfig {
-        iterations: config.refine_iterations,
-    };
-    let mut out = Vec::new();
-    for i in 0..REFINED_LADDER_STEPS {
-        let f = i as f64 / (REFINED_LADDER_STEPS - 1) as f64;
-        let accel = config.accel_min_mps2 + f * (config.accel_max_mps2 - config.accel_min_mps2);
-        for degree in [2, 1] {
-            if let Some(prior) = flatness_prior(m, accel, degree) {
-                let refined = refine_prior(quad, m, &prior, accel, episode, &refine);
-                if refined.validate().is_ok() {
-                    out.push(refined);
-                }
-            }
-        }
-    }
-    out
-}
-
 /// How far ahead of the path the prior's attitude is taken: the attitude
 /// loop's time constant (1/25 rad/s) plus the motors' (20 ms).
 pub const ATTITUDE_LEAD_S: f64 = 0.06;
@@ -106,115 +69,6 @@ struct FlatnessSamples {
     roll: Vec<f64>,
     pitch: Vec<f64>,
     yaw_rate: Vec<f64>,
-}
-
-/// Time stamps for flying `m`'s path as fast as an acceleration budget allows:
-/// the classic forward/backward pass over the path's curvature, entering at
-/// the maneuver's entry speed and leaving no faster than `EXIT_SPEED_FACTOR`
-/// times the nominal exit speed (the geometric controller takes over there and
-/// brakes to the reference).
-fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Vec<f64>> {
-    let n = pts.len();
-    if n < 12 {
-        return None;
-    }
-    // Curvature from the circle through points k apart (k·1 cm smooths the samples).
-    let k = 5usize;
-    let mut kappa = vec![0.0; n];
-    for i in 0..n {
-        let (a, b, c) = (pts[i.saturating_sub(k)], pts[i], pts[(i + k).min(n - 1)]);
-        let (ab, bc, ca) = ((b - a).norm(), (c - b).norm(), (a - c).norm());
-        let area2 = (b - a).cross(&(c - a)).norm();
-        if ab * bc * ca > 1e-12 {
-            kappa[i] = 2.0 * area2 / (ab * bc * ca);
-        }
-    }
-    // Half the budget along the path, the rest across it (a friction-circle split).
-    let lateral = accel_mps2 * 0.85;
-    let longitudinal = accel_mps2 * 0.5;
-    let cap = 12.0f64;
-    let mut v: Vec<f64> = kappa
-        .iter()
-        .map(|q| if *q > 1e-6 { (lateral / q).sqrt().min(cap) } else { cap })
-        .collect();
-    let u = m.state.entry_speed_mps.max(0.05);
-    let exit_nominal = {
-        let t = &m.path_time_s;
-        ((pts[n - 1] - pts[n - 6]).norm() / (t[n - 1] - t[n - 6]).max(1e-6)).max(0.2)
-    };
-    v[0] = u.min(v[0].max(u));
-    v[n - 1] = v[n - 1].min(EXIT_SPEED_FACTOR * exit_nominal);
-    for i in 1..n {
-        let ds = (pts[i] - pts[i - 1]).norm();
-        v[i] = v[i].min((v[i - 1] * v[i - 1] + 2.0 * longitudinal * ds).sqrt());
-    }
-    for i in (0..n - 1).rev() {
-        let ds = (pts[i + 1] - pts[i]).norm();
-        v[i] = v[i].min((v[i + 1] * v[i + 1] + 2.0 * longitudinal * ds).sqrt());
-    }
-    if v[0] < u - 1e-9 {
-        // Cannot slow from u in time for what comes: brake as hard as allowed from u.
-        v[0] = u;
-        for i in 1..n {
-            let ds = (pts[i] - pts[i - 1]).norm();
-            v[i] = v[i].max(
-                (v[i - 1] * v[i - 1] - 2.0 * longitudinal * ds)
-                    .max(0.01)
-                    .sqrt()
-                    .min(v[i - 1]),
-            );
-        }
-    }
-    let mut t = vec![0.0];
-    for i in 1..n {
-        let ds = (pts[i] - pts[i - 1]).norm();
-        t.push(t[i - 1] + 2.0 * ds / (v[i] + v[i - 1]).max(1e-6));
-    }
-    Some(t)
-}
-
-/// The exit speed bound of [`fast_timing`], relative to the nominal exit speed.
-///
-/// A primitive that need not slow down to the nominal exit speed is shorter,
-/// and what it saves is kept: the reference resumes at the local goal, the
-/// vehicle, faster than the reference there, runs ahead of it and the
-/// geometric controller brakes along the path, which costs deviation only if
-/// it also has to turn. Measured with the agent_lab example (training seeds
-/// 0 / 1 / 2, nominal flight; held-out seeds 1001–1200 for crashes, training
-/// seed 0), with the rollout that follows every baseline-flown turn and σ
-/// still from the nominal path, this constant edited for each value
-/// (RESULTS.md section 2): at 1.1 maze 21.4 / 18.4 /
-/// 15.1 %, racing 11.3 / 12.8 / 11.4 %, no crash; at 1.5 maze 26.8 / 23.0 /
-/// 21.9 %, racing 12.2 / 9.6 / 12.4 %, crashes 0 of 200 on the maze and 2 on
-/// racing (the baseline: 0 and 2); at 1.75 maze 22.6 / 23.6 / 24.3 %, racing
-/// 13.8 / 9.0 / 11.8 %, crashes 1 and 0; the lab 2.8 % at all three.
-pub const EXIT_SPEED_FACTOR: f64 = 1.5;
-
-/// The path the prior flies: the nominal one, but starting where the vehicle
-/// really enters and blending into the nominal path over its first half
-/// (smoothstep), so the prior steers an off-path entry back onto it.
-pub(super) fn guide_path(m: &Maneuver) -> Vec<Vector3<f64>> {
-    let offset = m.entry.map_or(Vector3::zeros(), |e| e.position_m - m.path_m[0]);
-    if offset.norm() < 1e-9 {
-        return m.path_m.clone();
-    }
-    let n = m.path_m.len();
-    m.path_m
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let x = (i as f64 / (0.5 * (n - 1) as f64)).min(1.0);
-            let fade = 1.0 - x * x * (3.0 - 2.0 * x);
-            p + offset * fade
-        })
-        .collect()
-}
-
-/// The path the prior flies and its re-timed stamps within `accel_mps2`.
-pub(super) fn timed_guide(m: &Maneuver, accel_mps2: f64) -> Option<(Vec<Vector3<f64>>, Vec<f64>)> {
-    let guide = guide_path(m);
-    let t = fast_timing(m, &guide, accel_mps2)?;
-    Some((guide, t))
 }
 
 fn timed_profiles(m: &Maneuver, accel_mps2: f64, count: usize) -> Option<FlatnessSamples> {
@@ -310,16 +164,7 @@ fn fit_profile(samples: &[f64], degree: usize, bound: f64) -> Profile {
     }
     let c = ata.lu().solve(&atb).unwrap_or_else(|| nalgebra::DVector::zeros(k));
     let profile = Profile(c.iter().copied().collect());
-    clamp_profile(profile, bound)
-}
-
-pub(super) fn clamp_profile(p: Profile, bound: f64) -> Profile {
-    let peak = p.max_abs();
-    if peak > bound {
-        Profile(p.0.iter().map(|v| v * bound / peak * 0.999_999).collect())
-    } else {
-        p
-    }
+    profile.clamped(bound)
 }
 
 /// The flatness prior of `m` flown within `accel_mps2`, profiles of `degree`.
@@ -359,7 +204,7 @@ fn perturb_profile(p: &Profile, step: f64, bound: f64, rng: &mut ChaCha8Rng) -> 
     for v in values.iter_mut() {
         *v += step * gaussian(rng);
     }
-    clamp_profile(Profile(values), bound)
+    Profile(values).clamped(bound)
 }
 
 /// A Gaussian step away from `base`.

@@ -19,18 +19,17 @@
 //! shortest representation that round-trips, so the same training gives a
 //! byte-identical file.
 
-use crate::learning::LearnedManeuver;
+use crate::decision::Decision;
 use crate::maneuver::{ManeuverState, StateDistance, DEFAULT_CLOSURE_SAMPLES};
-use crate::primitive::Primitive;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+mod learned;
 mod reader;
 mod writer;
+pub use learned::{ActionRecord, LearnedManeuver};
 pub use reader::{read_maneuvers, ReadError, ReadOptions};
 pub use writer::LibraryWriter;
-
-pub mod synth;
 
 pub const FORMAT: &str = "swoop-library";
 pub const VERSION: u32 = 1;
@@ -82,40 +81,6 @@ impl Default for Closure {
             epsilon_lambda_m: 0.05,
             samples: DEFAULT_CLOSURE_SAMPLES,
             require_speedup: true,
-        }
-    }
-}
-
-/// Why the switch decided as it did for one state (eq 14).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Decision {
-    /// ξ: an ε-close state with a positive-Q action exists.
-    pub confident: bool,
-    /// The stored maneuver used (or the nearest one, when not confident).
-    pub maneuver_index: Option<usize>,
-    pub maneuver_label: Option<String>,
-    pub distance: Option<StateDistance>,
-    pub q: Option<f64>,
-    pub visits: Option<u64>,
-    pub primitive: Option<Primitive>,
-    /// Set when the switch was confident but the agent kept the geometric
-    /// controller anyway, and why (see `agent`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub veto: Option<String>,
-}
-
-impl Decision {
-    /// No stored state qualifies, and none is named.
-    pub fn not_confident() -> Decision {
-        Decision {
-            confident: false,
-            maneuver_index: None,
-            maneuver_label: None,
-            distance: None,
-            q: None,
-            visits: None,
-            primitive: None,
-            veto: None,
         }
     }
 }

@@ -8,7 +8,7 @@
 //! invalid is reported at once, before a malformed byte further on would be.
 
 use super::{check_header, check_maneuver, LibraryError};
-use crate::learning::{ActionRecord, LearnedManeuver};
+use super::{ActionRecord, LearnedManeuver};
 use crate::maneuver::ManeuverState;
 use crate::primitive::Primitive;
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Unexpected, Visitor};

@@ -2,8 +2,7 @@
 //! [`Library::to_json`] gives for the same maneuvers, so a library of any
 //! size can be written (synthesised, exported) without holding its text.
 
-use super::{Library, FORMAT, VERSION};
-use crate::learning::LearnedManeuver;
+use super::{LearnedManeuver, Library, FORMAT, VERSION};
 use std::io::{self, Write};
 
 /// Writes `{"format", "version", "maneuvers": [...]}` as serde_json's pretty
@@ -72,7 +71,7 @@ impl Library {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learning::ActionRecord;
+    use crate::library::ActionRecord;
     use crate::maneuver::ManeuverState;
     use crate::primitive::{Primitive, Profile};
     use nalgebra::Vector3;

@@ -5,6 +5,7 @@
 mod disturbance;
 mod flight;
 mod limit;
+mod maneuvers;
 mod path;
 mod pilot;
 mod report;

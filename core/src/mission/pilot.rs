@@ -40,7 +40,7 @@ pub trait Pilot {
     fn command(&mut self, mission: &Mission, t_s: f64, estimate: &State) -> Command;
 
     /// The switch's decision for a turn, for pilots that have one.
-    fn turn_decision(&self, _turn_index: usize) -> Option<crate::library::Decision> {
+    fn turn_decision(&self, _turn_index: usize) -> Option<crate::decision::Decision> {
         None
     }
 }

@@ -61,7 +61,7 @@ pub struct TurnReport {
     pub confident: Option<bool>,
     /// Why: the stored state used, its distance, Q and visits (agent only).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub decision: Option<crate::library::Decision>,
+    pub decision: Option<crate::decision::Decision>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -9,7 +9,7 @@ use crate::model::{JobSpec, Range, TrainingTarget};
 use crate::rest::schema;
 use serde::Deserialize;
 use swoop_core::course::BUILTIN;
-use swoop_core::learning::LearnedManeuver;
+use swoop_core::library::LearnedManeuver;
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::{ManeuverState, SHAPE_POINTS};
 use swoop_core::Vector3;

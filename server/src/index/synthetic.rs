@@ -1,10 +1,10 @@
-//! Synthetic libraries (core's `library::synth`) as the index takes them:
+//! Synthetic libraries (core's `synth`) as the index takes them:
 //! for the exactness tests, the criterion bench and the latency sweep.
 
 use super::IndexedManeuver;
 use std::sync::LazyLock;
-use swoop_core::library::synth::{turn_families, Distribution, Family, Synth, SynthSpec};
 use swoop_core::library::Closure;
+use swoop_core::synth::{turn_families, Distribution, Family, Synth, SynthSpec};
 use swoop_core::vehicle::Vehicle;
 
 static FAMILIES: LazyLock<Result<Vec<Family>, String>> = LazyLock::new(|| turn_families(&Vehicle::default()));

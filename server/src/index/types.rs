@@ -1,7 +1,7 @@
 //! The index's public data: what goes in (maneuvers with their actions, as
 //! the store keeps them, with store ids) and what a lookup answers.
 
-use swoop_core::learning::LearnedManeuver;
+use swoop_core::library::LearnedManeuver;
 use swoop_core::maneuver::{ManeuverState, StateDistance};
 use swoop_core::primitive::{Primitive, Profile};
 

@@ -6,7 +6,7 @@ use super::rows::{primitive_of, state_of};
 use super::{Store, StoreError, StoreResult};
 use sqlx::sqlite::SqliteRow;
 use sqlx::Row;
-use swoop_core::learning::{ActionRecord, LearnedManeuver};
+use swoop_core::library::{ActionRecord, LearnedManeuver};
 use tokio::sync::mpsc;
 
 /// One page of maneuvers with their primitives, as rows: decoding them is

@@ -7,7 +7,7 @@ use super::time::now_rfc3339;
 use super::{Store, StoreResult};
 use crate::index::IndexedManeuver;
 use sqlx::{AssertSqlSafe, Sqlite, Transaction};
-use swoop_core::learning::LearnedManeuver;
+use swoop_core::library::LearnedManeuver;
 
 /// Maneuver rows per INSERT (7 parameters each).
 const MANEUVER_ROWS_PER_STATEMENT: usize = 256;

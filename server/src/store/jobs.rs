@@ -12,7 +12,7 @@ use crate::index::IndexedManeuver;
 use crate::model::{JobRecord, JobSpec, JobState};
 use sqlx::Row;
 use std::collections::BTreeSet;
-use swoop_core::learning::LearnedManeuver;
+use swoop_core::library::LearnedManeuver;
 
 /// A job a worker holds.
 #[derive(Debug, Clone)]

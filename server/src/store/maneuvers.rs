@@ -9,8 +9,8 @@ use crate::index::{IndexedAction, IndexedManeuver};
 use crate::model::{LibraryStats, ManeuverRecord, PrimitiveRecord, Range};
 use sqlx::sqlite::SqliteRow;
 use sqlx::{AssertSqlSafe, Row, Sqlite, Transaction};
-use swoop_core::learning::{ActionRecord, LearnedManeuver};
 use swoop_core::library::Library;
+use swoop_core::library::{ActionRecord, LearnedManeuver};
 
 /// A maneuver to write, and the job item it is the result of (if any).
 pub struct NewManeuver<'a> {

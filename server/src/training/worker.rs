@@ -212,7 +212,7 @@ impl Worker {
             let todo: Vec<usize> = (0..items.len())
                 .filter(|i| !done.contains(&(offset + *i as u32)))
                 .collect();
-            let mut running: VecDeque<(u32, JoinHandle<Option<swoop_core::learning::LearnedManeuver>>)> =
+            let mut running: VecDeque<(u32, JoinHandle<Option<swoop_core::library::LearnedManeuver>>)> =
                 VecDeque::new();
             // Set when the job stops: maneuvers still learning give up at
             // their next episode instead of running to the end for nothing.

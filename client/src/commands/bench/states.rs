@@ -5,9 +5,9 @@
 use crate::remote::convert::state_out;
 use anyhow::{anyhow, bail, Result};
 use std::path::Path;
-use swoop_core::library::synth::{turn_families, vehicle_queries, Distribution, Synth, SynthSpec};
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::ManeuverState;
+use swoop_core::synth::{turn_families, vehicle_queries, Distribution, Synth, SynthSpec};
 use swoop_core::vehicle::Vehicle;
 use swoop_proto::v1 as pb;
 

@@ -8,8 +8,8 @@ use crate::output::{emit, emit_json};
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::io::BufWriter;
-use swoop_core::library::synth::{turn_families, Synth, SynthSpec};
 use swoop_core::library::{Closure, LibraryWriter};
+use swoop_core::synth::{turn_families, Synth, SynthSpec};
 
 #[derive(Serialize)]
 struct SynthView {

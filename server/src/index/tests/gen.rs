@@ -6,7 +6,7 @@ use crate::index::{IndexedAction, IndexedManeuver, Lookup, StateIndex};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use swoop_core::learning::{ActionRecord, LearnedManeuver};
+use swoop_core::library::{ActionRecord, LearnedManeuver};
 use swoop_core::library::{Closure, Library, PrimitiveSource};
 use swoop_core::maneuver::ManeuverState;
 use swoop_core::primitive::{Primitive, Profile};
@@ -239,7 +239,7 @@ impl Reference {
 
     /// One core decision with store ids; an action already `used` (an
     /// identical primitive ranked earlier) is not named twice.
-    fn lookup_of(&self, d: swoop_core::library::Decision, used: &mut Vec<i64>) -> Lookup {
+    fn lookup_of(&self, d: swoop_core::decision::Decision, used: &mut Vec<i64>) -> Lookup {
         let m = d.maneuver_index.map(|i| &self.sorted[i]);
         let primitive_id = d.primitive.as_ref().map(|p| {
             let id = m

@@ -6,9 +6,9 @@
 use super::gen::{Gen, Reference};
 use crate::index::{synthetic, IndexedManeuver, StateIndex};
 use rand::Rng;
-use swoop_core::library::synth::Distribution;
 use swoop_core::library::Closure;
 use swoop_core::maneuver::ManeuverState;
+use swoop_core::synth::Distribution;
 
 /// Maneuvers per library: at 3,000 a clustered family holds ~90 states
 /// within a few ε, so most queries have dozens of ε-close states.

@@ -4,8 +4,8 @@
 //! seed; the Q values and actions are random, not learned.
 
 use crate::course::{Course, BUILTIN};
-use crate::learning::{course_turns, standard_catalog, ActionRecord, LearnedManeuver, BEST, PUNISHMENT};
-use crate::library::Closure;
+use crate::learning::{course_turns, standard_catalog, BEST, PUNISHMENT};
+use crate::library::{ActionRecord, Closure, LearnedManeuver};
 use crate::maneuver::{Maneuver, ManeuverState, SHAPE_POINTS};
 use crate::mission::{Mission, MissionConfig};
 use crate::primitive::{Primitive, Profile, MAX_TILT_RAD, MAX_YAW_RATE_RADPS};
