@@ -6,6 +6,7 @@ mod crash;
 mod disturbance;
 mod flight;
 mod limit;
+mod maneuvers;
 mod path;
 mod pilot;
 mod report;
