@@ -38,6 +38,8 @@ pub enum Command {
     Demo(DemoArgs),
     /// Load a swoop server and measure it: `bench lookup`.
     Bench(BenchArgs),
+    /// Fly many vehicles at once against a server, in real time, and report.
+    Fleet(FleetArgs),
 }
 
 /// Help text of `--server` where a local `--library FILE` is the alternative.
@@ -423,6 +425,60 @@ pub fn parse_non_negative(text: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!("must be a non-negative number, got {text}"))
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct FleetArgs {
+    #[command(flatten)]
+    pub course: CourseArgs,
+    /// How many vehicles fly at once (each its own thread and connection).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub vehicles: u32,
+    /// The swoop server's gRPC URL.
+    #[arg(long, value_name = "URL", env = "SWOOP_SERVER")]
+    pub server: String,
+    /// Flights each vehicle flies, one after the other.
+    #[arg(long, value_name = "K", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub flights_per_vehicle: u32,
+    /// Simulated seconds per wall-clock second (1 = real time).
+    #[arg(long, value_name = "X", default_value_t = 1.0, value_parser = parse_time_scale)]
+    pub time_scale: f64,
+    /// Seed of the vehicles' disturbances (every flight draws its own).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Report each primitive-flown turn's outcome to the server (fleet learning).
+    #[arg(long)]
+    pub report_outcomes: bool,
+    /// A lookup not answered within this (wall ms) leaves the turn to the baseline.
+    #[arg(long, value_name = "MS", default_value_t = 10.0, value_parser = parse_positive)]
+    pub lookup_deadline_ms: f64,
+    /// How long before a turn's entry (simulated s) its decision is started.
+    #[arg(long, value_name = "S", default_value_t = 0.5, value_parser = parse_positive)]
+    pub lead_s: f64,
+    /// Threads preparing the fleet's turn decisions (default: the machine's cores).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub workers: Option<u32>,
+    /// Speed scale (default: the baseline's limit stored in the course).
+    #[arg(long, value_parser = parse_speed_scale, allow_hyphen_values = true)]
+    pub speed_scale: Option<f64>,
+    #[command(flatten)]
+    pub closure: ClosureArgs,
+    /// Draw per-vehicle navigation times and the lookup latencies as an SVG in DIR.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<std::path::PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A time scale: positive, at most 1000 (faster than any machine can fly a fleet).
+pub fn parse_time_scale(text: &str) -> Result<f64, String> {
+    let v = parse_positive(text)?;
+    if v <= 1000.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be at most 1000, got {text}"))
     }
 }
 

@@ -5,7 +5,9 @@
 mod args;
 mod commands;
 mod course_file;
+mod fleet;
 mod output;
+mod percentiles;
 mod plot;
 mod remote;
 mod summary;

@@ -323,8 +323,10 @@ fn a_canceled_job_is_a_failure_with_a_clear_message() {
 #[cfg(feature = "demo")]
 #[test]
 fn demo_trains_on_an_in_process_server_and_compares() {
+    let plots = tempfile::tempdir().unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_swoop"))
-        .args(["demo", "--iterations", "10", "--passes", "1", "--seeds", "1"])
+        .args(["demo", "--iterations", "10", "--passes", "1", "--seeds", "1", "--plot"])
+        .arg(plots.path())
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
@@ -337,10 +339,12 @@ fn demo_trains_on_an_in_process_server_and_compares() {
         "maze at speed scale",
         "turn  confident  authority",
         "over seeds 1..=1",
+        "the two flights drawn",
         "shutting the server down",
     ] {
         assert!(text.contains(needle), "{needle:?} not in:\n{text}");
     }
+    assert!(plots.path().join("maze-compare.svg").exists());
     // Its temporary database is gone.
     let db = text
         .split("database sqlite://")
@@ -359,11 +363,17 @@ fn demo_trains_on_an_in_process_server_and_compares() {
             "--passes",
             "1",
             "--json",
+            "--plot",
         ])
+        .arg(plots.path())
         .output()
         .unwrap();
     let v = json(&out);
     assert_eq!(v["course"], "lab");
+    assert_eq!(
+        v["plot"].as_str().map(std::path::PathBuf::from),
+        Some(plots.path().join("lab-compare.svg"))
+    );
     assert!(v["server"]["grpc"].as_str().unwrap().starts_with("http://127.0.0.1:"));
     assert!(v["server"]["http"].as_str().unwrap().starts_with("http://127.0.0.1:"));
     assert_eq!(v["job"]["state"], "succeeded");

@@ -19,6 +19,10 @@ pub struct Decision {
     pub q: Option<f64>,
     pub visits: Option<u64>,
     pub primitive: Option<Primitive>,
+    /// The primitive's id in the service's store, when it came from one: an
+    /// outcome flown with it is reported against this id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub primitive_id: Option<i64>,
     /// Set when the switch was confident but the agent kept the geometric
     /// controller anyway, and why (see `agent`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -36,6 +40,7 @@ impl Decision {
             q: None,
             visits: None,
             primitive: None,
+            primitive_id: None,
             veto: None,
         }
     }

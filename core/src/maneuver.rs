@@ -153,6 +153,27 @@ impl Maneuver {
         self
     }
 
+    /// The path a primitive should fly from where the vehicle really enters
+    /// (canonical frame): the nominal one, with the entry's offset from it
+    /// faded out over the first half (smoothstep). σ (eq 12) is measured from
+    /// it, in learning and in flight, and the flatness prior follows it.
+    pub fn guide_path(&self) -> Vec<Vector3<f64>> {
+        let offset = self.entry.map_or(Vector3::zeros(), |e| e.position_m - self.path_m[0]);
+        if offset.norm() < 1e-9 {
+            return self.path_m.clone();
+        }
+        let n = self.path_m.len();
+        self.path_m
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let x = (i as f64 / (0.5 * (n.max(2) - 1) as f64)).min(1.0);
+                let fade = 1.0 - x * x * (3.0 - 2.0 * x);
+                p + offset * fade
+            })
+            .collect()
+    }
+
     pub fn local_goal_m(&self) -> Vector3<f64> {
         *self.path_m.last().expect("a maneuver path is never empty")
     }

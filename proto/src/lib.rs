@@ -1,5 +1,8 @@
 //! swoop's gRPC API, generated from `swoop/v1/*.proto` (see the files for
-//! the documentation of every message and call).
+//! the documentation of every message and call), and the conversions
+//! between its messages and swoop's core types that both sides share.
+
+pub mod convert;
 
 pub mod v1 {
     #![allow(clippy::all, missing_docs)]

@@ -4,6 +4,7 @@ mod bench;
 mod compare;
 #[cfg(feature = "demo")]
 mod demo;
+mod fleet;
 mod fly;
 mod library;
 mod primitives;
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> Result<()> {
         #[cfg(feature = "demo")]
         Command::Demo(args) => demo::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Fleet(args) => fleet::run(args),
     }
 }
 

@@ -166,6 +166,8 @@ impl Chart {
             y_ticks = ticks_within(y_lo, y_hi);
         }
         if let Some(categories) = &self.x_categories {
+            // One slot per category, centred on its index.
+            (x_lo, x_hi) = (-0.6, categories.len() as f64 - 0.4);
             x_ticks = (0..categories.len()).map(|i| i as f64).collect();
         }
         let sx = Scale {

@@ -27,12 +27,14 @@ pub fn fleet_figure(title: &str, vehicles: &[VehicleTimes<'_>], latencies_ms: &[
         }
     }
     let lowest = flown.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
-    times.series.push(Series::points("flight", "#2b6cb0", flown).opacity(0.6));
+    times
+        .series
+        .push(Series::points("flight", "#2b6cb0", flown).opacity(0.6));
     times.series.push(Series::points("vehicle mean", "#d62728", means));
     if !failed.is_empty() {
         let y = if lowest.is_finite() { lowest } else { 0.0 };
         times.series.push(Series::points(
-            "vehicle with a flight not completed",
+            "a flight not completed",
             "#111111",
             failed.into_iter().map(|x| (x, y)).collect(),
         ));
@@ -40,16 +42,15 @@ pub fn fleet_figure(title: &str, vehicles: &[VehicleTimes<'_>], latencies_ms: &[
     if vehicles.len() <= 30 {
         times.x_categories = Some(vehicles.iter().map(|v| v.vehicle.to_string()).collect());
     }
-    let mut histogram = Chart::new(
-        "Lookup latency (as the vehicle measured it)",
-        "latency (ms)",
-        "lookups",
-    );
+    let mut histogram = Chart::new("Lookup latency (as the vehicle measured it)", "latency (ms)", "lookups");
     histogram.y_from_zero = true;
     let (bins, width) = bin(latencies_ms, 40);
-    histogram
-        .series
-        .push(Series::bars(format!("{} lookups", latencies_ms.len()), "#2b6cb0", width, bins));
+    histogram.series.push(Series::bars(
+        format!("{} lookups", latencies_ms.len()),
+        "#2b6cb0",
+        width,
+        bins,
+    ));
     Figure {
         title: title.to_string(),
         charts: vec![times, histogram],

@@ -66,7 +66,9 @@ fn projected(trace: &[TraceRow], axes: (usize, usize), keep: impl Fn(&TraceRow) 
 
 fn path_view(mission: &Mission, flights: &[Flown<'_>], axes: (usize, usize), title: &str, y_label: &str) -> Chart {
     let mut chart = Chart::new(title, "x (m)", y_label);
-    chart.equal_aspect = true;
+    // From above, a metre is a metre both ways; from the side, height
+    // changes would vanish at that scale.
+    chart.equal_aspect = axes == (0, 1);
     let nominal_s = mission.plan.trajectory.duration_s();
     let steps = (nominal_s / 0.02).ceil() as usize;
     let reference: Vec<(f64, f64)> = (0..=steps)
@@ -188,7 +190,7 @@ fn turn_times(flights: &[Flown<'_>]) -> Chart {
         let by_primitive = bar(true);
         if !by_primitive.is_empty() {
             chart.series.push(Series::bars(
-                format!("{}: turn flown by a primitive", f.label),
+                format!("{}: primitive-flown turn", f.label),
                 PRIMITIVE_SHADE,
                 width * 0.9,
                 by_primitive,

@@ -4,6 +4,7 @@
 
 pub mod axis;
 pub mod chart;
+pub mod fleet;
 
 pub mod flight;
 pub mod maneuver;
@@ -11,6 +12,7 @@ pub mod svg;
 
 pub use chart::Figure;
 
+pub use fleet::{fleet_figure, VehicleTimes};
 pub use flight::{flight_figure, Flown};
 pub use maneuver::{maneuver_figure, Explored};
 

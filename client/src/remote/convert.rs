@@ -1,39 +1,17 @@
-//! Generated messages ↔ core types, the client's own (the server's
-//! conversions live in the server crate, which the client does not link).
-//! What comes from the network is checked before the simulator flies it.
+//! What the client reads from the server's answers, checked before the
+//! simulator flies it; the field moves themselves are `swoop_proto::convert`.
 
 use anyhow::{anyhow, Result};
 use swoop_core::decision::Decision;
-use swoop_core::library::Closure;
-use swoop_core::maneuver::{ManeuverState, StateDistance};
-use swoop_core::primitive::{Primitive, Profile};
+use swoop_core::maneuver::StateDistance;
+use swoop_core::primitive::Primitive;
+pub use swoop_proto::convert::{closure_out, state_out};
 use swoop_proto::v1 as pb;
-
-pub fn state_out(s: &ManeuverState) -> pb::ManeuverState {
-    pb::ManeuverState {
-        entry_speed_mps: s.entry_speed_mps,
-        shape_m: s.shape_m.iter().map(|p| pb::Vec3 { x: p.x, y: p.y, z: p.z }).collect(),
-    }
-}
-
-pub fn closure_out(c: &Closure) -> pb::Closure {
-    pb::Closure {
-        epsilon_u_mps: Some(c.epsilon_u_mps),
-        epsilon_lambda_m: Some(c.epsilon_lambda_m),
-        samples: Some(u32::try_from(c.samples).unwrap_or(u32::MAX)),
-        require_speedup: Some(c.require_speedup),
-    }
-}
 
 /// A received primitive, validated against eq (9) so a bad answer can never
 /// reach the flight.
 pub fn primitive_in(p: &pb::Primitive) -> Result<Primitive> {
-    let primitive = Primitive {
-        duration_s: p.duration_s,
-        roll_rad: Profile(p.roll_rad.clone()),
-        pitch_rad: Profile(p.pitch_rad.clone()),
-        yaw_rate_radps: Profile(p.yaw_rate_radps.clone()),
-    };
+    let primitive = swoop_proto::convert::primitive_in(p);
     primitive
         .validate()
         .map_err(|e| anyhow!("the server sent an invalid primitive: {e}"))?;
@@ -63,6 +41,7 @@ pub fn decision_in(r: pb::LookupResponse) -> Result<Decision> {
         }),
         q: r.q,
         visits: r.visits,
+        primitive_id: r.primitive_id.filter(|_| primitive.is_some()),
         primitive,
         veto: None,
     })
@@ -71,6 +50,7 @@ pub fn decision_in(r: pb::LookupResponse) -> Result<Decision> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use swoop_core::maneuver::ManeuverState;
     use swoop_core::Vector3;
 
     fn answer(confident: bool) -> pb::LookupResponse {

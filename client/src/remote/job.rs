@@ -6,6 +6,7 @@ use anyhow::{anyhow, bail, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use std::time::Instant;
+use swoop_proto::convert::{job_state_is_terminal, job_state_name};
 use swoop_proto::v1 as pb;
 
 /// What to learn, as the CLI names it.
@@ -49,21 +50,14 @@ pub struct JobSummary {
 }
 
 pub fn state_name(state: i32) -> &'static str {
-    match pb::JobState::try_from(state) {
-        Ok(pb::JobState::Queued) => "queued",
-        Ok(pb::JobState::Running) => "running",
-        Ok(pb::JobState::Succeeded) => "succeeded",
-        Ok(pb::JobState::Failed) => "failed",
-        Ok(pb::JobState::Canceled) => "canceled",
-        Ok(pb::JobState::Unspecified) | Err(_) => "unknown",
-    }
+    pb::JobState::try_from(state)
+        .ok()
+        .and_then(job_state_name)
+        .unwrap_or("unknown")
 }
 
 fn is_terminal(state: i32) -> bool {
-    matches!(
-        pb::JobState::try_from(state),
-        Ok(pb::JobState::Succeeded | pb::JobState::Failed | pb::JobState::Canceled)
-    )
+    pb::JobState::try_from(state).is_ok_and(job_state_is_terminal)
 }
 
 fn training_set(target: &Target) -> String {

@@ -14,9 +14,10 @@
 
 use super::connect::{describe, Remote};
 use super::convert::{closure_out, ranked_in, state_out};
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use swoop_core::decision::Decision;
 use swoop_core::library::{Closure, PrimitiveSource};
 use swoop_core::maneuver::ManeuverState;
@@ -34,9 +35,24 @@ pub const LOOKUP_TIMEOUT: Duration = Duration::from_secs(5);
 pub struct RemoteLibrary {
     remote: Remote,
     handle: Handle,
+    /// How long a lookup may take before the turn goes to the baseline.
+    timeout: Duration,
     calls: AtomicUsize,
     failures: AtomicUsize,
     first_failure: Mutex<Option<String>>,
+    /// Round trip of every answered call (µs), in the order answered.
+    latencies_us: Mutex<Vec<u64>>,
+    /// Failed calls by kind: `deadline` (no answer in time), a gRPC code
+    /// (`unavailable`, `resource_exhausted`, …) or `invalid_answer`.
+    errors_by_kind: Mutex<BTreeMap<String, usize>>,
+}
+
+/// What a source's lookups measured, for a fleet's report.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LookupStats {
+    pub calls: usize,
+    pub latencies_us: Vec<u64>,
+    pub errors_by_kind: BTreeMap<String, usize>,
 }
 
 /// How the remote calls of a command went, for the report at its end.
@@ -52,9 +68,27 @@ impl RemoteLibrary {
         Self {
             remote,
             handle,
+            timeout: LOOKUP_TIMEOUT,
             calls: AtomicUsize::new(0),
             failures: AtomicUsize::new(0),
             first_failure: Mutex::new(None),
+            latencies_us: Mutex::new(Vec::new()),
+            errors_by_kind: Mutex::new(BTreeMap::new()),
+        }
+    }
+
+    /// Give up on a lookup after `timeout` (a vehicle on a clock has a cycle's deadline).
+    pub fn with_timeout(mut self, timeout: Duration) -> Self {
+        self.timeout = timeout;
+        self
+    }
+
+    /// Calls, latencies and errors so far.
+    pub fn stats(&self) -> LookupStats {
+        LookupStats {
+            calls: self.calls.load(Ordering::SeqCst),
+            latencies_us: self.latencies_us.lock().map(|l| l.clone()).unwrap_or_default(),
+            errors_by_kind: self.errors_by_kind.lock().map(|e| e.clone()).unwrap_or_default(),
         }
     }
 
@@ -91,27 +125,55 @@ impl RemoteLibrary {
         }
     }
 
-    /// The server's choice, then up to `alternatives` next-best ones.
-    fn lookup(&self, state: &ManeuverState, closure: &Closure, alternatives: u32) -> Result<Vec<Decision>, String> {
+    /// The server's choice, then up to `alternatives` next-best ones; an
+    /// error is (kind, why).
+    fn lookup(
+        &self,
+        state: &ManeuverState,
+        closure: &Closure,
+        alternatives: u32,
+    ) -> Result<Vec<Decision>, (String, String)> {
         let request = pb::LookupRequest {
             state: Some(state_out(state)),
             closure: Some(closure_out(closure)),
             alternatives,
         };
         let mut client = self.remote.library();
+        let sent = Instant::now();
         let answer = self
             .handle
-            .block_on(async { tokio::time::timeout(LOOKUP_TIMEOUT, client.lookup(request)).await });
+            .block_on(async { tokio::time::timeout(self.timeout, client.lookup(request)).await });
+        if answer.is_ok() {
+            if let Ok(mut l) = self.latencies_us.lock() {
+                l.push(sent.elapsed().as_micros() as u64);
+            }
+        }
         match answer {
-            Err(_) => Err(format!(
-                "server unreachable: no answer from {} within {} s",
-                self.url(),
-                LOOKUP_TIMEOUT.as_secs()
+            Err(_) => Err((
+                "deadline".into(),
+                format!(
+                    "server unreachable: no answer from {} within {:.0} ms",
+                    self.url(),
+                    self.timeout.as_secs_f64() * 1e3
+                ),
             )),
-            Ok(Err(status)) => Err(describe(self.url(), &status)),
-            Ok(Ok(response)) => ranked_in(response.into_inner()).map_err(|e| e.to_string()),
+            Ok(Err(status)) => Err((code_name(status.code()), describe(self.url(), &status))),
+            Ok(Ok(response)) => ranked_in(response.into_inner()).map_err(|e| ("invalid_answer".into(), e.to_string())),
         }
     }
+}
+
+/// A gRPC code as the fleet report names it: `unavailable`, `resource_exhausted`, ….
+pub fn code_name(code: tonic::Code) -> String {
+    let words = format!("{code:?}");
+    let mut out = String::new();
+    for (i, c) in words.chars().enumerate() {
+        if c.is_uppercase() && i > 0 {
+            out.push('_');
+        }
+        out.push(c.to_ascii_lowercase());
+    }
+    out
 }
 
 impl PrimitiveSource for RemoteLibrary {
@@ -128,8 +190,11 @@ impl PrimitiveSource for RemoteLibrary {
         let alternatives = limit.saturating_sub(1).min(MAX_ALTERNATIVES) as u32;
         match self.lookup(state, closure, alternatives) {
             Ok(ranked) => ranked,
-            Err(why) => {
+            Err((kind, why)) => {
                 self.failures.fetch_add(1, Ordering::SeqCst);
+                if let Ok(mut errors) = self.errors_by_kind.lock() {
+                    *errors.entry(kind).or_default() += 1;
+                }
                 if let Ok(mut first) = self.first_failure.lock() {
                     first.get_or_insert_with(|| why.clone());
                 }
@@ -184,6 +249,11 @@ mod tests {
         assert!(veto.contains("unreachable") || veto.contains("unavailable"), "{veto}");
         let errors = source.errors().unwrap();
         assert_eq!((errors.calls, errors.failures), (2, 1));
+        let stats = source.stats();
+        assert_eq!(stats.calls, 2);
+        assert_eq!(stats.errors_by_kind.values().sum::<usize>(), 1, "{stats:?}");
+        assert!(stats.latencies_us.len() <= 2);
+        assert_eq!(code_name(tonic::Code::ResourceExhausted), "resource_exhausted");
         let message = source.check().unwrap_err().to_string();
         assert!(message.starts_with("1 of 2 lookups at http://127.0.0.1:"), "{message}");
     }

@@ -4,7 +4,12 @@
 
 #![allow(dead_code)] // each test file uses its own part
 
+pub mod proxy;
+pub mod svg;
+
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::OnceLock;
 use swoop_core::library::Library;
 use swoop_proto::v1 as pb;
 use swoop_proto::v1::library_service_client::LibraryServiceClient;
@@ -61,6 +66,44 @@ impl TestServer {
     }
 }
 
+impl TestServer {
+    /// Stop the server now (graceful shutdown); the URL then refuses connections.
+    pub fn stop(&mut self) {
+        if let Some(running) = self.running.take() {
+            let _ = self.runtime.block_on(running.shutdown());
+        }
+    }
+
+    /// The library's counts and total visits, over gRPC.
+    pub fn stats(&self) -> pb::LibraryStats {
+        let url = self.url.clone();
+        self.runtime.block_on(async move {
+            LibraryServiceClient::connect(url)
+                .await
+                .unwrap()
+                .get_stats(pb::GetStatsRequest {})
+                .await
+                .unwrap()
+                .into_inner()
+        })
+    }
+
+    /// Report an outcome over gRPC; the answer's `counted`.
+    pub fn report_outcome(&self, request: pb::ReportOutcomeRequest) -> bool {
+        let url = self.url.clone();
+        self.runtime.block_on(async move {
+            LibraryServiceClient::connect(url)
+                .await
+                .unwrap()
+                .report_outcome(request)
+                .await
+                .unwrap()
+                .into_inner()
+                .counted
+        })
+    }
+}
+
 impl Drop for TestServer {
     fn drop(&mut self) {
         if let Some(running) = self.running.take() {
@@ -105,4 +148,32 @@ pub fn dead_url() -> String {
     let port = listener.local_addr().unwrap().port();
     drop(listener);
     format!("http://127.0.0.1:{port}")
+}
+
+/// A maze library, trained once for all the tests here (40 episodes per turn, seed 0).
+pub fn maze_library() -> &'static Path {
+    static LIBRARY: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    let (_, path) = LIBRARY.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("maze.swooplib.json");
+        let out = swoop(&[
+            "train",
+            "--course",
+            "maze",
+            "--iterations",
+            "40",
+            "--library",
+            path.to_str().unwrap(),
+            "--json",
+        ]);
+        json(&out);
+        (dir, path)
+    });
+    path
+}
+
+pub fn server_with_maze() -> TestServer {
+    let server = TestServer::start();
+    assert!(server.import(&Library::load(maze_library()).unwrap()) > 0);
+    server
 }

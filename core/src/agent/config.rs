@@ -50,6 +50,13 @@ pub struct AgentConfig {
     /// recorded entries of the airframes in order up to the first veto), sooner
     /// on a machine with cores to spare. `false` runs them one after the other.
     pub parallel_rollouts: bool,
+    /// A turn decided ahead of its entry (a vehicle on a clock) is flown only
+    /// if the vehicle enters within this distance and speed difference of the
+    /// predicted entry its rollout was flown from: further off, the rollout's
+    /// verdict says nothing about the real flight. Chosen by measurement
+    /// (RESULTS.md, fleet).
+    pub ahead_entry_tolerance_m: f64,
+    pub ahead_entry_tolerance_mps: f64,
 }
 
 impl Default for AgentConfig {
@@ -64,6 +71,8 @@ impl Default for AgentConfig {
             rollout_heavier_fraction: 0.05,
             rollout_lighter_fraction: 0.035,
             parallel_rollouts: true,
+            ahead_entry_tolerance_m: 0.05,
+            ahead_entry_tolerance_mps: 0.1,
         }
     }
 }

@@ -3,13 +3,17 @@
 //! authority to the best learned primitive; when it ends, hand authority back
 //! at the local goal, with the rest of the reference shifted in time.
 
+mod ahead;
 mod choice;
 mod config;
+mod meter;
 mod parallel;
 mod pilot;
 mod rollout;
 
+pub use ahead::{Prediction, PreparedTurn, MAX_PREDICTION_S};
 pub use config::AgentConfig;
+pub use meter::TurnOutcome;
 pub use pilot::AgentPilot;
 pub use rollout::MAX_ROLLOUT_RECOVERY_S;
 

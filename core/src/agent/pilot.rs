@@ -2,8 +2,10 @@
 //! (shifted) reference, a primitive while one is flying, the switch's choice
 //! at each turn entry.
 
+use super::ahead::PreparedTurn;
 use super::choice::{not_confident, ChoiceContext};
 use super::config::AgentConfig;
+use super::meter::{Meter, TurnOutcome};
 use crate::control::PrimitiveFlyer;
 use crate::decision::Decision;
 use crate::dynamics::{allocate, Quadrotor, State};
@@ -19,6 +21,7 @@ struct Active {
     flyer: PrimitiveFlyer,
     started_s: f64,
     maneuver: Maneuver,
+    meter: Meter,
 }
 
 #[derive(Clone)]
@@ -32,16 +35,22 @@ pub struct AgentPilot<'a> {
     /// The decision of each turn, made online as the vehicle enters it: the
     /// shape comes from the nominal path, u is the vehicle's speed then
     /// (eq 8: "the state of the quadcopter right before the maneuver").
-    decisions: Vec<Option<Decision>>,
+    pub(super) decisions: Vec<Option<Decision>>,
     pub(super) maneuvers: Vec<Option<Maneuver>>,
     tracker: PathTracker,
     /// Reference time = flight time − shift; grows by what each primitive saves.
     shift_s: f64,
-    next_turn: usize,
+    pub(super) next_turn: usize,
     active: Option<Active>,
     /// Entry states the rollouts predicted at later turns where the switch
     /// was not confident, with the turn (see [`Self::unknown_entries`]).
-    unknown_entries: Vec<(usize, State)>,
+    pub(super) unknown_entries: Vec<(usize, State)>,
+    /// Decide each turn from what [`Self::offer`] gave, not at the entry
+    /// (see [`Self::deciding_ahead`]).
+    pub(super) ahead: bool,
+    pub(super) prepared: Vec<Option<PreparedTurn>>,
+    /// Turns flown by primitives, measured, not yet taken.
+    outcomes: Vec<TurnOutcome>,
 }
 
 impl<'a> AgentPilot<'a> {
@@ -70,6 +79,7 @@ impl<'a> AgentPilot<'a> {
                 rollout_models.push(Quadrotor::new(v));
             }
         }
+        let maneuvers_len = maneuvers.len();
         Self {
             baseline: BaselinePilot::new(mission),
             source,
@@ -83,6 +93,9 @@ impl<'a> AgentPilot<'a> {
             next_turn: 0,
             active: None,
             unknown_entries: Vec::new(),
+            ahead: false,
+            prepared: vec![None; maneuvers_len],
+            outcomes: Vec::new(),
         }
     }
 
@@ -102,6 +115,11 @@ impl<'a> AgentPilot<'a> {
     /// states too, so primitives can chain.
     pub fn unknown_entries(&self) -> &[(usize, State)] {
         &self.unknown_entries
+    }
+
+    /// The turns primitives flew since the last call, as measured in flight.
+    pub fn take_outcomes(&mut self) -> Vec<TurnOutcome> {
+        std::mem::take(&mut self.outcomes)
     }
 }
 
@@ -125,6 +143,7 @@ impl Pilot for AgentPilot<'_> {
         if let Some(active) = &mut self.active {
             let tau = t_s - active.started_s;
             if tau < active.flyer.duration_s() {
+                active.meter.sample(&estimate.position_m);
                 let wrench = active.flyer.wrench(tau, estimate);
                 let m = &active.maneuver;
                 let fraction = tau / active.flyer.duration_s();
@@ -135,9 +154,12 @@ impl Pilot for AgentPilot<'_> {
                     authority: Authority::Primitive,
                 };
             }
+        }
+        if let Some(active) = self.active.take() {
             // Hand back at the local goal: the reference resumes there now.
             self.shift_s = t_s - mission.turns[active.turn].exit_ref_time_s;
-            self.active = None;
+            let outcome = active.meter.finish(active.flyer.duration_s(), &estimate.position_m);
+            self.outcomes.push(outcome);
         }
         while self.next_turn < mission.turns.len() && progress_m >= mission.turns[self.next_turn].entry_arc_m {
             let k = self.next_turn;
@@ -147,18 +169,26 @@ impl Pilot for AgentPilot<'_> {
             if progress_m > turn.exit_arc_m - 0.5 * (turn.exit_arc_m - turn.entry_arc_m) {
                 continue;
             }
-            let mut unknown = Vec::new();
-            let context = ChoiceContext {
-                mission,
-                t_s,
-                lookahead: self.config.rollout_lookahead_turns,
-                parallel: self.config.parallel_rollouts,
-                abandoned: &|| false,
+            let (decision, flyer) = if self.ahead {
+                self.take_prepared(k, estimate)
+            } else {
+                let mut unknown = Vec::new();
+                let context = ChoiceContext {
+                    mission,
+                    t_s,
+                    lookahead: self.config.rollout_lookahead_turns,
+                    parallel: self.config.parallel_rollouts,
+                    abandoned: &|| false,
+                };
+                let chosen = self.choose(context, k, estimate, &mut unknown);
+                self.unknown_entries.extend(unknown);
+                chosen
             };
-            let (decision, flyer) = self.choose(context, k, estimate, &mut unknown);
-            self.unknown_entries.extend(unknown);
+            let primitive_id = decision.primitive_id;
             self.decisions[k] = Some(decision);
             if let (Some(mut flyer), Some(m)) = (flyer, &self.maneuvers[k]) {
+                let mut meter = Meter::start(k, primitive_id, m, estimate);
+                meter.sample(&estimate.position_m);
                 let wrench = flyer.wrench(0.0, estimate);
                 let reference_m = m.frame.to_world(&Vector3::zeros());
                 self.active = Some(Active {
@@ -166,6 +196,7 @@ impl Pilot for AgentPilot<'_> {
                     flyer,
                     started_s: t_s,
                     maneuver: m.clone(),
+                    meter,
                 });
                 return Command {
                     rotor_radps: allocate(&mission.vehicle, &wrench),

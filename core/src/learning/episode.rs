@@ -132,7 +132,7 @@ pub fn run_episode(
     // flight's own crash bound (0.3 m from the nominal path) is the rollout's
     // to check, in the real course. The episode's own runaway bound
     // (`max_deviation_m`) is measured from the same path.
-    let guide = super::guide::guide_path(maneuver);
+    let guide = maneuver.guide_path();
     let (mut dev_sum, mut dev_n) = (0.0, 0usize);
     let mut cmd = nalgebra::Vector4::zeros();
     let mut crashed = false;

@@ -1,7 +1,7 @@
-//! The path a flatness prior flies through a maneuver and its fastest timing
-//! within an acceleration budget: shared by the sampler (which turns it into
-//! profiles), the refinement (which fits a primitive to it) and the episode
-//! (which measures σ from it).
+//! The fastest timing of the path a flatness prior flies through a maneuver
+//! (`Maneuver::guide_path`) within an acceleration budget: shared by the
+//! sampler (which turns it into profiles) and the refinement (which fits a
+//! primitive to it).
 
 use crate::maneuver::Maneuver;
 use nalgebra::Vector3;
@@ -88,29 +88,9 @@ fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Ve
 /// 13.8 / 9.0 / 11.8 %, crashes 1 and 0; the lab 2.8 % at all three.
 pub const EXIT_SPEED_FACTOR: f64 = 1.5;
 
-/// The path the prior flies: the nominal one, but starting where the vehicle
-/// really enters and blending into the nominal path over its first half
-/// (smoothstep), so the prior steers an off-path entry back onto it.
-pub(crate) fn guide_path(m: &Maneuver) -> Vec<Vector3<f64>> {
-    let offset = m.entry.map_or(Vector3::zeros(), |e| e.position_m - m.path_m[0]);
-    if offset.norm() < 1e-9 {
-        return m.path_m.clone();
-    }
-    let n = m.path_m.len();
-    m.path_m
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let x = (i as f64 / (0.5 * (n - 1) as f64)).min(1.0);
-            let fade = 1.0 - x * x * (3.0 - 2.0 * x);
-            p + offset * fade
-        })
-        .collect()
-}
-
 /// The path the prior flies and its re-timed stamps within `accel_mps2`.
 pub(crate) fn timed_guide(m: &Maneuver, accel_mps2: f64) -> Option<(Vec<Vector3<f64>>, Vec<f64>)> {
-    let guide = guide_path(m);
+    let guide = m.guide_path();
     let t = fast_timing(m, &guide, accel_mps2)?;
     Some((guide, t))
 }

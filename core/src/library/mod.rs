@@ -238,6 +238,7 @@ impl Library {
             q: Some(a.q),
             visits: Some(a.visits),
             primitive: Some(a.primitive.clone()),
+            primitive_id: None,
             veto: None,
         }
     }
@@ -263,6 +264,7 @@ impl PrimitiveSource for Library {
                 q: None,
                 visits: None,
                 primitive: None,
+                primitive_id: None,
                 veto: None,
             }];
         };

@@ -74,6 +74,8 @@ pub struct Flight<'m> {
     /// The airframe actually flown (the controller assumes the nominal one).
     sim: Quadrotor,
     state: State,
+    /// What the pilot was last given: the state with the sensors' noise.
+    estimate: State,
     step: usize,
     max_steps: usize,
     path_len_m: f64,
@@ -124,6 +126,7 @@ impl<'m> Flight<'m> {
             disturbance,
             sim,
             state,
+            estimate: state,
             step: 0,
             max_steps: ((nominal_time_s + options.timeout_margin_s) / options.physics_dt_s).ceil() as usize,
             path_len_m: mission.path.length_m(),
@@ -153,6 +156,11 @@ impl<'m> Flight<'m> {
     /// The true state (not the pilot's noisy estimate).
     pub fn state(&self) -> &State {
         &self.state
+    }
+
+    /// The pilot's last state estimate (noisy, as the vehicle knows itself).
+    pub fn estimate(&self) -> &State {
+        &self.estimate
     }
 
     /// Arc length along the nominal path reached at the last control update.
@@ -244,6 +252,7 @@ impl<'m> Flight<'m> {
             estimate.position_m += dp;
             estimate.velocity_mps += dv;
         }
+        self.estimate = estimate;
         let c = pilot.command(mission, t, &estimate);
         let (deviation, s) = self.tracker.update(&mission.path, &self.state.position_m);
         self.progress_m = s;

@@ -4,18 +4,9 @@
 use crate::app::input::{BoxInput, ClosureInput, JobSpecInput, RangeInput, StateInput, WorldInput};
 use crate::app::{LookupAnswer, PlanAnswer};
 use crate::model::{JobRecord, JobState, LibraryStats, ManeuverRecord, PrimitiveRecord, Range, TrainingTarget};
-use swoop_core::maneuver::ManeuverState;
-use swoop_core::primitive::{Primitive, Profile};
-use swoop_core::Vector3;
+use swoop_proto::convert::job_state_name;
+pub use swoop_proto::convert::{primitive_in, primitive_out, state_out, vec3_in, vec3_out};
 use swoop_proto::v1 as pb;
-
-pub fn vec3_in(v: &pb::Vec3) -> [f64; 3] {
-    [v.x, v.y, v.z]
-}
-
-pub fn vec3_out(v: &Vector3<f64>) -> pb::Vec3 {
-    pb::Vec3 { x: v.x, y: v.y, z: v.z }
-}
 
 fn arr_out(v: &[f64; 3]) -> pb::Vec3 {
     pb::Vec3 {
@@ -29,13 +20,6 @@ pub fn state_in(s: &pb::ManeuverState) -> StateInput {
     StateInput {
         entry_speed_mps: s.entry_speed_mps,
         shape_m: s.shape_m.iter().map(vec3_in).collect(),
-    }
-}
-
-pub fn state_out(s: &ManeuverState) -> pb::ManeuverState {
-    pb::ManeuverState {
-        entry_speed_mps: s.entry_speed_mps,
-        shape_m: s.shape_m.iter().map(vec3_out).collect(),
     }
 }
 
@@ -54,25 +38,6 @@ pub fn range_in(r: Option<&pb::Range>) -> RangeInput {
 
 fn range_out(r: &Range) -> pb::Range {
     pb::Range { min: r.min, max: r.max }
-}
-
-pub fn primitive_out(p: &Primitive) -> pb::Primitive {
-    pb::Primitive {
-        duration_s: p.duration_s,
-        roll_rad: p.roll_rad.0.clone(),
-        pitch_rad: p.pitch_rad.0.clone(),
-        yaw_rate_radps: p.yaw_rate_radps.0.clone(),
-    }
-}
-
-/// For clients: a received primitive back into the core type.
-pub fn primitive_in(p: &pb::Primitive) -> Primitive {
-    Primitive {
-        duration_s: p.duration_s,
-        roll_rad: Profile(p.roll_rad.clone()),
-        pitch_rad: Profile(p.pitch_rad.clone()),
-        yaw_rate_radps: Profile(p.yaw_rate_radps.clone()),
-    }
 }
 
 pub fn lookup_out(a: &LookupAnswer) -> pb::LookupResponse {
@@ -160,12 +125,7 @@ pub fn job_state_out(s: JobState) -> pb::JobState {
 /// The text form the application filters by ("" = all).
 pub fn job_state_in(s: i32) -> String {
     match pb::JobState::try_from(s) {
-        Ok(pb::JobState::Unspecified) => String::new(),
-        Ok(pb::JobState::Queued) => "queued".into(),
-        Ok(pb::JobState::Running) => "running".into(),
-        Ok(pb::JobState::Succeeded) => "succeeded".into(),
-        Ok(pb::JobState::Failed) => "failed".into(),
-        Ok(pb::JobState::Canceled) => "canceled".into(),
+        Ok(state) => job_state_name(state).unwrap_or_default().to_string(),
         Err(_) => format!("#{s}"),
     }
 }
@@ -244,5 +204,21 @@ pub fn plan_out(p: &PlanAnswer) -> pb::PlanResponse {
                 decision: t.decision.as_ref().map(lookup_out),
             })
             .collect(),
+    }
+}
+
+#[cfg(test)]
+mod job_state_tests {
+    use super::*;
+
+    /// The store's names for job states are the wire's names, so a filter
+    /// by name means the same on REST, gRPC and in the database.
+    #[test]
+    fn the_domain_and_the_wire_name_job_states_alike() {
+        for state in JobState::ALL {
+            assert_eq!(job_state_name(job_state_out(state)), Some(state.as_str()));
+            assert_eq!(job_state_in(job_state_out(state) as i32), state.as_str());
+        }
+        assert_eq!(job_state_in(pb::JobState::Unspecified as i32), "");
     }
 }
