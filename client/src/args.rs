@@ -451,7 +451,7 @@ pub struct FleetArgs {
     #[arg(long)]
     pub report_outcomes: bool,
     /// A lookup not answered within this (wall ms) leaves the turn to the baseline.
-    #[arg(long, value_name = "MS", default_value_t = 10.0, value_parser = parse_positive)]
+    #[arg(long, value_name = "MS", default_value_t = 10.0, value_parser = parse_positive, allow_negative_numbers = true)]
     pub lookup_deadline_ms: f64,
     /// How long before a turn's entry (simulated s) its decision is started.
     #[arg(long, value_name = "S", default_value_t = 0.5, value_parser = parse_positive)]
