@@ -456,6 +456,13 @@ pub struct FleetArgs {
     /// How long before a turn's entry (simulated s) its decision is started.
     #[arg(long, value_name = "S", default_value_t = 0.5, value_parser = parse_positive)]
     pub lead_s: f64,
+    /// A primitive decided ahead is flown only if the vehicle enters within
+    /// this distance (m) of the predicted entry its rollout started from.
+    #[arg(long, value_name = "M", default_value_t = 0.05, value_parser = parse_positive)]
+    pub entry_tolerance_m: f64,
+    /// … and within this speed difference (m/s).
+    #[arg(long, value_name = "MPS", default_value_t = 0.1, value_parser = parse_positive)]
+    pub entry_tolerance_mps: f64,
     /// Threads preparing the fleet's turn decisions (default: the machine's cores).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=256))]
     pub workers: Option<u32>,

@@ -35,6 +35,8 @@ pub fn run(args: FleetArgs) -> Result<()> {
         // The workers run many vehicles' rollouts at once: one thread each.
         agent: AgentConfig {
             parallel_rollouts: false,
+            ahead_entry_tolerance_m: args.entry_tolerance_m,
+            ahead_entry_tolerance_mps: args.entry_tolerance_mps,
             ..AgentConfig::default()
         },
     };

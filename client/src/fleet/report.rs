@@ -54,6 +54,12 @@ pub struct FleetReport {
     pub outcomes_counted: usize,
     pub navigation_time_s: Spread,
     pub primitive_turns: u64,
+    /// How far vehicles entered from the predicted entry their prepared
+    /// primitive's rollout started at (m and m/s), and how many primitives
+    /// were refused for entering beyond the agent's tolerance.
+    pub entry_error_m: Percentiles,
+    pub entry_error_mps: Percentiles,
+    pub off_prediction: u64,
     /// CPU time of this process over the run (all threads).
     pub cpu_s: f64,
     pub wall_s: f64,
@@ -123,6 +129,19 @@ pub fn build(facts: RunFacts, runs: &[VehicleRun], outcomes: Vec<OutcomeSent>) -
             max: times.iter().copied().reduce(f64::max),
         },
         primitive_turns: all.iter().map(|f| f.primitive_turns).sum(),
+        entry_error_m: Percentiles::of(
+            &mut all
+                .iter()
+                .flat_map(|f| f.entry_errors.iter().map(|e| e.off_m))
+                .collect::<Vec<_>>(),
+        ),
+        entry_error_mps: Percentiles::of(
+            &mut all
+                .iter()
+                .flat_map(|f| f.entry_errors.iter().map(|e| e.off_mps))
+                .collect::<Vec<_>>(),
+        ),
+        off_prediction: all.iter().map(|f| f.off_prediction).sum(),
         cpu_s: facts.cpu_s,
         wall_s: facts.wall_s,
         per_vehicle: runs
@@ -176,6 +195,15 @@ pub fn render(r: &FleetReport) -> String {
         out,
         "cycles {} · overruns {} · deadline misses {} ({} decisions late) · CPU {:.1} s over {:.1} s",
         r.cycles, r.cycle_overruns, r.deadline_misses, r.late_decisions, r.cpu_s, r.wall_s
+    );
+    let _ = writeln!(
+        out,
+        "entries off the prediction: p50 {} m / {} m/s, max {} m / {} m/s · {} primitives refused for it",
+        ms(r.entry_error_m.p50),
+        ms(r.entry_error_mps.p50),
+        ms(r.entry_error_m.max),
+        ms(r.entry_error_mps.max),
+        r.off_prediction
     );
     let _ = writeln!(
         out,

@@ -11,7 +11,7 @@ use super::pool::{Job, Pool};
 use super::progress::Progress;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc;
-use swoop_core::agent::{AgentPilot, PreparedTurn};
+use swoop_core::agent::{AgentPilot, EntryError, PreparedTurn};
 use swoop_core::library::{Closure, PrimitiveSource};
 use swoop_core::mission::{Flight, FlightOptions, FlightReport, Mission};
 
@@ -50,6 +50,11 @@ pub struct FlightResult {
     pub late_decisions: u64,
     /// Turns flown by a primitive.
     pub primitive_turns: u64,
+    /// For each turn whose prepared primitive passed its rollout: how far
+    /// the real entry was from the predicted one.
+    pub entry_errors: Vec<EntryError>,
+    /// Of those, the ones refused for being beyond the agent's tolerance.
+    pub off_prediction: u64,
 }
 
 /// A turn decision on its way back from a worker.
@@ -128,7 +133,7 @@ fn fly_one<'a>(
                 pending = Some(start_preparation(
                     &pilot,
                     mission,
-                    t_s,
+                    flight.estimate_time_s(),
                     flight.estimate(),
                     next_to_prepare,
                     entry_in_s,
@@ -164,6 +169,11 @@ fn fly_one<'a>(
             progress.overruns.fetch_add(1, Ordering::Relaxed);
         }
     }
+    let entry_errors = pilot.entry_errors().to_vec();
+    let off_prediction = entry_errors
+        .iter()
+        .filter(|e| e.off_m > spec.agent.ahead_entry_tolerance_m || e.off_mps > spec.agent.ahead_entry_tolerance_mps)
+        .count() as u64;
     let (report, _) = flight.finish(&pilot);
     let primitive_turns = report.turns.iter().filter(|t| t.authority == "primitive").count() as u64;
     FlightResult {
@@ -174,6 +184,8 @@ fn fly_one<'a>(
         cycle_overruns: overruns,
         late_decisions: late,
         primitive_turns,
+        entry_errors,
+        off_prediction,
     }
 }
 

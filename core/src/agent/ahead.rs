@@ -39,6 +39,14 @@ pub struct PreparedTurn {
     pub(super) unknown: Vec<TurnEntry>,
 }
 
+/// How far the real entry was from the predicted one, for a turn whose
+/// prepared primitive passed its rollout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EntryError {
+    pub off_m: f64,
+    pub off_mps: f64,
+}
+
 impl PreparedTurn {
     pub fn turn(&self) -> usize {
         self.prediction.turn
@@ -124,6 +132,12 @@ impl<'a> AgentPilot<'a> {
         }
     }
 
+    /// Each prepared primitive's entry error, in the order the turns were
+    /// entered (flown or refused for being off).
+    pub fn entry_errors(&self) -> &[EntryError] {
+        &self.entry_errors
+    }
+
     /// Hand the pilot a prepared decision; it is used at that turn's entry
     /// (a later offer for the same turn replaces it).
     pub fn offer(&mut self, prepared: PreparedTurn) {
@@ -148,6 +162,9 @@ impl<'a> AgentPilot<'a> {
         let predicted = &prepared.prediction.state;
         let off_m = (estimate.position_m - predicted.position_m).norm();
         let off_mps = (estimate.velocity_mps - predicted.velocity_mps).norm();
+        if prepared.flyer.is_some() {
+            self.entry_errors.push(EntryError { off_m, off_mps });
+        }
         let tolerance = (
             self.config.ahead_entry_tolerance_m,
             self.config.ahead_entry_tolerance_mps,

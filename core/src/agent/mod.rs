@@ -11,7 +11,7 @@ mod parallel;
 mod pilot;
 mod rollout;
 
-pub use ahead::{Prediction, PreparedTurn, MAX_PREDICTION_S};
+pub use ahead::{EntryError, Prediction, PreparedTurn, MAX_PREDICTION_S};
 pub use config::AgentConfig;
 pub use meter::TurnOutcome;
 pub use pilot::AgentPilot;

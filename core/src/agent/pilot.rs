@@ -2,7 +2,7 @@
 //! (shifted) reference, a primitive while one is flying, the switch's choice
 //! at each turn entry.
 
-use super::ahead::PreparedTurn;
+use super::ahead::{EntryError, PreparedTurn};
 use super::choice::{not_confident, ChoiceContext};
 use super::config::AgentConfig;
 use super::meter::{Meter, TurnOutcome};
@@ -49,6 +49,7 @@ pub struct AgentPilot<'a> {
     /// (see [`Self::deciding_ahead`]).
     pub(super) ahead: bool,
     pub(super) prepared: Vec<Option<PreparedTurn>>,
+    pub(super) entry_errors: Vec<EntryError>,
     /// Turns flown by primitives, measured, not yet taken.
     outcomes: Vec<TurnOutcome>,
 }
@@ -95,6 +96,7 @@ impl<'a> AgentPilot<'a> {
             unknown_entries: Vec::new(),
             ahead: false,
             prepared: vec![None; maneuvers_len],
+            entry_errors: Vec::new(),
             outcomes: Vec::new(),
         }
     }

@@ -76,6 +76,8 @@ pub struct Flight<'m> {
     state: State,
     /// What the pilot was last given: the state with the sensors' noise.
     estimate: State,
+    /// The flight time of that control update.
+    estimate_time_s: f64,
     step: usize,
     max_steps: usize,
     path_len_m: f64,
@@ -127,6 +129,7 @@ impl<'m> Flight<'m> {
             sim,
             state,
             estimate: state,
+            estimate_time_s: 0.0,
             step: 0,
             max_steps: ((nominal_time_s + options.timeout_margin_s) / options.physics_dt_s).ceil() as usize,
             path_len_m: mission.path.length_m(),
@@ -161,6 +164,13 @@ impl<'m> Flight<'m> {
     /// The pilot's last state estimate (noisy, as the vehicle knows itself).
     pub fn estimate(&self) -> &State {
         &self.estimate
+    }
+
+    /// The flight time of the last estimate: the last control update, up to
+    /// `control_every_steps` physics steps before [`Self::time_s`]. A
+    /// prediction from the estimate starts here.
+    pub fn estimate_time_s(&self) -> f64 {
+        self.estimate_time_s
     }
 
     /// Arc length along the nominal path reached at the last control update.
@@ -253,6 +263,7 @@ impl<'m> Flight<'m> {
             estimate.velocity_mps += dv;
         }
         self.estimate = estimate;
+        self.estimate_time_s = t;
         let c = pilot.command(mission, t, &estimate);
         let (deviation, s) = self.tracker.update(&mission.path, &self.state.position_m);
         self.progress_m = s;
