@@ -54,15 +54,15 @@ fn refined_library(m: &Mission) -> Library {
 /// A flight whose pilot decides ahead: every 20 ms cycle, once the next
 /// turn's entry is within `lead_s` at the current speed, its entry is
 /// predicted and its decision prepared and offered at once (`prepare`
-/// false: never prepared). Returns the report, the outcomes measured and the
-/// pilot's entry errors (m).
+/// false: never prepared). Returns the report, the outcomes measured, the
+/// pilot's entry errors (m) and how many turns it entered unprepared.
 fn fly_ahead(
     m: &Mission,
     library: &Library,
     config: AgentConfig,
     options: &FlightOptions,
     prepare: bool,
-) -> (FlightReport, Vec<TurnOutcome>, Vec<f64>) {
+) -> (FlightReport, Vec<TurnOutcome>, Vec<f64>, usize) {
     let lead_s = 0.5;
     let mut flight = Flight::new(m, options);
     let mut pilot = AgentPilot::with_config(m, library, &Closure::default(), config).deciding_ahead();
@@ -72,7 +72,7 @@ fn fly_ahead(
         if let Some(k) = pilot.next_turn().filter(|k| prepare && *k >= prepared_up_to) {
             let speed_mps = flight.estimate().velocity_mps.norm().max(0.1);
             if (m.turns[k].entry_arc_m - flight.progress_m()) / speed_mps <= lead_s {
-                if let Some(p) = pilot.predict_entry(m, flight.estimate_time_s(), flight.estimate()) {
+                if let Some(p) = pilot.predict_entry(m, flight.estimate_time_s(), flight.estimate(), k) {
                     assert_eq!(p.turn, k);
                     let prepared = pilot.prepare(m, &p);
                     pilot.offer(prepared);
@@ -88,15 +88,19 @@ fn fly_ahead(
         }
     }
     let errors = pilot.entry_errors().iter().map(|e| e.off_m).collect();
-    (flight.finish(&pilot).0, outcomes, errors)
+    let unprepared = pilot.unprepared_entries();
+    (flight.finish(&pilot).0, outcomes, errors, unprepared)
 }
 
 #[test]
 fn an_exact_prediction_flies_exactly_the_decisions_made_at_the_entry() {
     let m = maze();
     let library = refined_library(&m);
+    // Deciding ahead checks a hand-back with the baseline through every
+    // later turn: the same as deciding at the entry with no lookahead.
     let config = AgentConfig {
         parallel_rollouts: false,
+        rollout_lookahead_turns: 0,
         ..AgentConfig::default()
     };
     let options = FlightOptions::default();
@@ -106,7 +110,7 @@ fn an_exact_prediction_flies_exactly_the_decisions_made_at_the_entry() {
         &options,
     )
     .0;
-    let (ahead, outcomes, errors) = fly_ahead(&m, &library, config, &options, true);
+    let (ahead, outcomes, errors, _) = fly_ahead(&m, &library, config, &options, true);
     let flown = at_entry.turns.iter().filter(|t| t.authority == "primitive").count();
     assert!(flown >= 3, "too few primitive turns for the case to mean much: {flown}");
     // Still air, the nominal airframe, no sensor noise: the prediction is the
@@ -151,9 +155,10 @@ fn an_exact_prediction_flies_exactly_the_decisions_made_at_the_entry() {
 fn a_turn_nobody_prepared_stays_with_the_baseline() {
     let m = maze();
     let library = refined_library(&m);
-    let (report, outcomes, _) = fly_ahead(&m, &library, AgentConfig::default(), &FlightOptions::default(), false);
+    let (report, outcomes, _, unprepared) = fly_ahead(&m, &library, AgentConfig::default(), &FlightOptions::default(), false);
     assert!(report.succeeded());
     assert!(outcomes.is_empty());
+    assert_eq!(unprepared, m.turns.len());
     for t in &report.turns {
         assert_eq!(t.authority, "geometric");
         let veto = t.decision.as_ref().and_then(|d| d.veto.clone()).unwrap_or_default();
@@ -175,7 +180,7 @@ fn a_vehicle_entering_off_the_prediction_keeps_the_baseline() {
         ahead_entry_tolerance_m: 1e-6,
         ..AgentConfig::default()
     };
-    let (report, outcomes, errors) = fly_ahead(&m, &library, strict, &options, true);
+    let (report, outcomes, errors, _) = fly_ahead(&m, &library, strict, &options, true);
     assert!(report.succeeded());
     assert!(!errors.is_empty(), "no prepared primitive: the case under test is gone");
     assert!(outcomes.is_empty());
@@ -192,7 +197,7 @@ fn a_vehicle_entering_off_the_prediction_keeps_the_baseline() {
     assert_eq!(refused, errors.len());
     assert!(report.turns.iter().all(|t| t.authority == "geometric"));
     // The default tolerance lets the same flight's prepared primitives fly.
-    let (relaxed, _, _) = fly_ahead(&m, &library, AgentConfig::default(), &options, true);
+    let (relaxed, _, _, _) = fly_ahead(&m, &library, AgentConfig::default(), &options, true);
     assert!(relaxed.succeeded());
     assert!(relaxed.turns.iter().any(|t| t.authority == "primitive"));
 }

@@ -17,6 +17,9 @@ use swoop_core::mission::{Flight, FlightOptions, FlightReport, Mission};
 
 /// The planning cycle: the paper's 50 Hz.
 pub const CYCLE_S: f64 = 0.02;
+/// How long (simulated s) a vehicle waits before asking again for a turn
+/// whose preparation gave nothing back: five cycles.
+const RETRY_PREPARATION_S: f64 = 0.1;
 /// How long after a primitive's hand-back a crash still counts against it:
 /// the recovery the rollout checks (about a turn's worth of flight).
 pub const OUTCOME_SETTLE_S: f64 = 1.0;
@@ -46,7 +49,8 @@ pub struct FlightResult {
     pub cycles: u64,
     /// Cycles whose work ended after the next cycle was due.
     pub cycle_overruns: u64,
-    /// Turns whose decision was not back by the entry.
+    /// Turns entered with no decision back (late, or the entry could not be
+    /// predicted): the baseline flew them.
     pub late_decisions: u64,
     /// Turns flown by a primitive.
     pub primitive_turns: u64,
@@ -98,10 +102,11 @@ fn fly_one<'a>(
     let mut flight = Flight::new(mission, &options);
     let mut pilot = AgentPilot::with_config(mission, spec.source, &spec.closure, spec.agent).deciding_ahead();
     let clock = Clock::start(spec.time_scale);
-    let (mut cycles, mut overruns, mut late) = (0u64, 0u64, 0u64);
+    let (mut cycles, mut overruns) = (0u64, 0u64);
     let mut pending: Option<Pending> = None;
     // The next turn whose decision has not been asked for yet.
     let mut next_to_prepare = 0usize;
+    let mut retry_at_s = 0.0;
     // Outcomes measured, held until their recovery has been flown.
     let mut settling: Vec<(f64, OutcomeReport)> = Vec::new();
     loop {
@@ -113,18 +118,24 @@ fn fly_one<'a>(
                     pilot.offer(prepared);
                     pending = None;
                 }
-                Err(mpsc::TryRecvError::Disconnected) => pending = None,
+                // No prediction (the entry out of reach for now) or the job
+                // expired in the queue: ask again a little later.
+                Err(mpsc::TryRecvError::Disconnected) => {
+                    next_to_prepare = next_to_prepare.min(p.turn);
+                    retry_at_s = t_s + RETRY_PREPARATION_S;
+                    pending = None;
+                }
                 Err(mpsc::TryRecvError::Empty) => {}
             }
         }
-        // The pilot passed the turn while its decision was still out: late.
+        // The pilot passed the turn while its decision was still out: it
+        // went to the baseline (the pilot counts it), the answer is moot.
         let entered = pilot.next_turn().unwrap_or(mission.turns.len());
         if pending.as_ref().is_some_and(|p| p.turn < entered) {
-            late += 1;
             pending = None;
         }
         next_to_prepare = next_to_prepare.max(entered);
-        if pending.is_none() && next_to_prepare < mission.turns.len() {
+        if pending.is_none() && next_to_prepare < mission.turns.len() && t_s >= retry_at_s {
             let turn = &mission.turns[next_to_prepare];
             let speed_mps = flight.estimate().velocity_mps.norm().max(0.1);
             let remaining_m = turn.entry_arc_m - flight.progress_m();
@@ -169,6 +180,7 @@ fn fly_one<'a>(
             progress.overruns.fetch_add(1, Ordering::Relaxed);
         }
     }
+    let late = pilot.unprepared_entries() as u64;
     let entry_errors = pilot.entry_errors().to_vec();
     let off_prediction = entry_errors
         .iter()
@@ -209,10 +221,8 @@ fn start_preparation<'a>(
     pool.submit(Job {
         deadline: clock.due(t_s + entry_in_s),
         run: Box::new(move || {
-            if let Some(prediction) = snapshot.predict_entry(mission, t_s, &estimate) {
-                if prediction.turn == k {
-                    let _ = tx.send(snapshot.prepare(mission, &prediction));
-                }
+            if let Some(prediction) = snapshot.predict_entry(mission, t_s, &estimate, k) {
+                let _ = tx.send(snapshot.prepare(mission, &prediction));
             }
         }),
     });

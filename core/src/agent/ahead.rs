@@ -81,15 +81,18 @@ impl<'a> AgentPilot<'a> {
     }
 
     /// Where the vehicle, now in `estimate` at flight time `t_s`, will enter
-    /// its next turn: this pilot's own commands (a primitive in flight, its
-    /// hand-back, the geometric controller) flown on the nominal airframe in
-    /// still air, for at most [`MAX_PREDICTION_S`]. `None` when the entry is
-    /// not reached in that time or the predicted flight crashes on the way.
-    pub fn predict_entry(&self, mission: &Mission, t_s: f64, estimate: &State) -> Option<Prediction> {
-        let turn = self.next_turn()?;
+    /// turn `turn` (the next one or a later one): this pilot's own commands
+    /// (a primitive in flight, its hand-back, the decisions offered for the
+    /// turns before, the geometric controller) flown on the nominal airframe
+    /// in still air, for at most [`MAX_PREDICTION_S`]. `None` for a turn
+    /// already entered, when the entry is not reached in that time, or when
+    /// the predicted flight crashes on the way.
+    pub fn predict_entry(&self, mission: &Mission, t_s: f64, estimate: &State, turn: usize) -> Option<Prediction> {
+        if turn < self.next_turn || turn >= self.maneuvers.len() {
+            return None;
+        }
         let mut pilot = self.clone();
         pilot.ahead = true;
-        pilot.prepared.iter_mut().for_each(|p| *p = None);
         let mut state = *estimate;
         let mut rotor_radps = nalgebra::Vector4::zeros();
         let steps = (MAX_PREDICTION_S / PREDICTION_DT_S).round() as usize;
@@ -114,12 +117,19 @@ impl<'a> AgentPilot<'a> {
     /// The decision for `prediction`'s turn as if the vehicle were at its
     /// entry: the switch, then the rollouts from the predicted state. The
     /// slow part (lookup and rollouts), meant for a worker thread.
+    ///
+    /// The rollouts assume the geometric controller flies every later turn
+    /// (no nested choice, as at lookahead 0): a pilot deciding ahead cannot
+    /// count on its next turn's decision, which may come back late or be
+    /// refused at the entry, and a hand-back checked only up to a primitive
+    /// that then does not fly is a hand-back nobody checked (one crash in a
+    /// 100-vehicle maze fleet before this).
     pub fn prepare(&self, mission: &Mission, prediction: &Prediction) -> PreparedTurn {
         let mut unknown = Vec::new();
         let context = ChoiceContext {
             mission,
             t_s: prediction.time_s,
-            lookahead: self.config.rollout_lookahead_turns,
+            lookahead: 0,
             parallel: self.config.parallel_rollouts,
             abandoned: &|| false,
         };
@@ -130,6 +140,12 @@ impl<'a> AgentPilot<'a> {
             flyer,
             unknown,
         }
+    }
+
+    /// Turns entered with no decision offered for them (they went to the
+    /// geometric controller).
+    pub fn unprepared_entries(&self) -> usize {
+        self.unprepared_entries
     }
 
     /// Each prepared primitive's entry error, in the order the turns were
@@ -151,6 +167,7 @@ impl<'a> AgentPilot<'a> {
     /// started from (otherwise the rollout's verdict says nothing about it).
     pub(super) fn take_prepared(&mut self, k: usize, estimate: &State) -> (Decision, Option<PrimitiveFlyer>) {
         let Some(prepared) = self.prepared.get_mut(k).and_then(Option::take) else {
+            self.unprepared_entries += 1;
             let decision = Decision {
                 veto: Some("no decision was ready at the entry".into()),
                 ..not_confident()

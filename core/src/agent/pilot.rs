@@ -50,6 +50,7 @@ pub struct AgentPilot<'a> {
     pub(super) ahead: bool,
     pub(super) prepared: Vec<Option<PreparedTurn>>,
     pub(super) entry_errors: Vec<EntryError>,
+    pub(super) unprepared_entries: usize,
     /// Turns flown by primitives, measured, not yet taken.
     outcomes: Vec<TurnOutcome>,
 }
@@ -97,6 +98,7 @@ impl<'a> AgentPilot<'a> {
             ahead: false,
             prepared: vec![None; maneuvers_len],
             entry_errors: Vec::new(),
+            unprepared_entries: 0,
             outcomes: Vec::new(),
         }
     }
