@@ -19,6 +19,9 @@ machine
 start fresh
 "$CLI" train --course maze --server "http://$GRPC" --json >"$WORK/train.json"
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); print("== trained on the server: %s maneuvers, %s primitives in %.1f s" % (j["maneuvers"], j["primitives"], j["wall_time_s"]))' "$WORK/train.json"
+# CPU time the hypervisor gave to others during the run (the steal column of /proc/stat).
+steal_s() { awk '/^cpu / {printf "%.1f", $9 / 100}' /proc/stat; }
+STEAL0=$(steal_s)
 # shellcheck disable=SC2086
 "$CLI" fleet --vehicles "$VEHICLES" --course maze --server "http://$GRPC" --time-scale "$TIME_SCALE" \
   --seed 1 ${FLEET_ARGS:-} --json --plot "$WORK" >"$WORK/fleet.json" 2>"$WORK/fleet.err" || { cat "$WORK/fleet.err" >&2; exit 1; }
@@ -37,4 +40,5 @@ print("== entries off the prediction p50 %s m / %s m/s, p99 %s m / %s m/s, max %
          r["entry_error_m"]["max"], r["entry_error_mps"]["max"], r["off_prediction"]))
 print("== client CPU %.1f s over %.1f s wall (%.2f cores)" % (r["cpu_s"], r["wall_s"], r["cpu_s"] / r["wall_s"]))
 PY
+echo "== stolen from this VM during the fleet: $(python3 -c "print(f'{$(steal_s) - $STEAL0:.1f}')") CPU s"
 echo "== server CPU $(awk '{printf "%.1f s", ($14 + $15) / 100}' "/proc/$PID/stat")"

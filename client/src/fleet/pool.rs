@@ -72,6 +72,7 @@ impl<'a> Pool<'a> {
 
     /// A worker's loop: run jobs until the pool is closed and empty.
     pub fn work(&self) {
+        yield_to_control_loops();
         loop {
             let job = {
                 let mut state = self.state.lock().unwrap_or_else(|p| p.into_inner());
@@ -90,6 +91,22 @@ impl<'a> Pool<'a> {
                 (job.run)();
             }
         }
+    }
+}
+
+/// How much lower a worker runs than the vehicles' control loops (nice
+/// steps): a decision may wait a cycle, a control loop may not.
+const WORKER_NICENESS: i32 = 10;
+
+/// Lower the calling worker thread's priority below the vehicle threads'.
+/// On Linux a thread's nice value is its own, so only the worker moves; where
+/// that is not so (or it fails) the worker keeps the default and the fleet
+/// runs as before.
+fn yield_to_control_loops() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: nice(2) takes an integer and touches no memory of ours.
+    unsafe {
+        libc::nice(WORKER_NICENESS);
     }
 }
 
