@@ -27,6 +27,9 @@ t = r["navigation_time_s"]
 print("== %s: %d flights, completed %d, crashed %d, navigation time mean %.3f s (min %.2f, max %.2f), %d turns by primitives, %d outcomes reported (%d counted), errors %s"
       % (sys.argv[1], r["flights"], r["completed"], r["crashed"], t["mean"], t["min"], t["max"], r["primitive_turns"],
          r["outcomes_reported"], r["outcomes_counted"], r["errors"] or "none"))
+for v in r["per_vehicle"]:
+    for c in v["crashes"]:
+        print("   %s %s" % (v["vehicle"], c))
 PY
 }
 
@@ -68,9 +71,14 @@ print("== outcomes: %d, of which crashed %d; reward mean %.2f" % (len(learn["out
 nb, na = (json.load(open(f"{w}/nominal-{n}.json")) for n in ("before", "after"))
 def choice(t):
     d = t.get("decision") or {}
-    return (t["authority"], d.get("maneuver_label"), d.get("q") and round(d["q"], 2), (d.get("primitive") or {}).get("duration_s"))
-changed = [(t["index"], choice(a), choice(t)) for t, a in zip(na["turns"], nb["turns"]) if choice(t) != choice(a)]
-print("== nominal flight: %.3f s before, %.3f s after; the switch chose differently at %d turns" % (nb["navigation_time_s"], na["navigation_time_s"], len(changed)))
-for k, b, a in changed:
-    print("   turn %d: %s -> %s" % (k, b, a))
-PY
+    return (t["authority"], d.get("maneuver_label"), (d.get("primitive") or {}).get("duration_s"))
+def q(t):
+    d = t.get("decision") or {}
+    return None if d.get("q") is None else round(d["q"], 2)
+changed = [(t["index"], choice(a), q(a), choice(t), q(t)) for t, a in zip(na["turns"], nb["turns"]) if choice(t) != choice(a)]
+lost = sum(1 for _, b, _, a, _ in changed if b[0] == "primitive" and a[0] != "primitive")
+gained = sum(1 for _, b, _, a, _ in changed if b[0] != "primitive" and a[0] == "primitive")
+print("== nominal flight: %.3f s before, %.3f s after; another primitive or controller at %d of %d turns (%d turns back to the baseline, %d gained a primitive)"
+      % (nb["navigation_time_s"], na["navigation_time_s"], len(changed), len(na["turns"]), lost, gained))
+for k, b, qb, a, qa in changed:
+    print("   turn %d: %s %s (Q %s) -> %s %s (Q %s)" % (k, b[0], b[1], qb, a[0], a[1], qa))

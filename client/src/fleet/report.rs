@@ -24,6 +24,8 @@ pub struct VehicleSummary {
     pub seeds: Vec<u64>,
     pub completed: usize,
     pub crashed: usize,
+    /// Each crashed flight's id and what the crash was.
+    pub crashes: Vec<String>,
     pub navigation_time_s: Vec<Option<f64>>,
     pub primitive_turns: u64,
     pub cycle_overruns: u64,
@@ -153,6 +155,11 @@ pub fn build(facts: RunFacts, runs: &[VehicleRun], outcomes: Vec<OutcomeSent>) -
                 seeds: r.flights.iter().map(|f| f.seed).collect(),
                 completed: r.flights.iter().filter(|f| f.report.succeeded()).count(),
                 crashed: r.flights.iter().filter(|f| f.report.crashed).count(),
+                crashes: r
+                    .flights
+                    .iter()
+                    .filter_map(|f| f.report.crash_reason.as_ref().map(|why| format!("{}: {why}", f.flight_id)))
+                    .collect(),
                 navigation_time_s: r.flights.iter().map(|f| f.report.navigation_time_s).collect(),
                 primitive_turns: r.flights.iter().map(|f| f.primitive_turns).sum(),
                 cycle_overruns: r.flights.iter().map(|f| f.cycle_overruns).sum(),
