@@ -38,6 +38,9 @@ print("== cycles %d, overruns %d, deadline misses %d (decisions late %d), lookup
 print("== entries off the prediction p50 %s m / %s m/s, p99 %s m / %s m/s, max %s m / %s m/s, %d refused"
       % (r["entry_error_m"]["p50"], r["entry_error_mps"]["p50"], r["entry_error_m"]["p99"], r["entry_error_mps"]["p99"],
          r["entry_error_m"]["max"], r["entry_error_mps"]["max"], r["off_prediction"]))
+c, w = r["decision_cpu_ms"], r["decision_wall_ms"]
+print("== a turn's decision on its worker: CPU p50 %s / p99 %s / max %s ms, wall p50 %s / p99 %s / max %s ms"
+      % (c["p50"], c["p99"], c["max"], w["p50"], w["p99"], w["max"]))
 print("== client CPU %.1f s over %.1f s wall (%.2f cores)" % (r["cpu_s"], r["wall_s"], r["cpu_s"] / r["wall_s"]))
 PY
 echo "== stolen from this VM during the fleet: $(python3 -c "print(f'{$(steal_s) - $STEAL0:.1f}')") CPU s"

@@ -82,3 +82,4 @@ print("== nominal flight: %.3f s before, %.3f s after; another primitive or cont
       % (nb["navigation_time_s"], na["navigation_time_s"], len(changed), len(na["turns"]), lost, gained))
 for k, b, qb, a, qa in changed:
     print("   turn %d: %s %s (Q %s) -> %s %s (Q %s)" % (k, b[0], b[1], qb, a[0], a[1], qa))
+PY

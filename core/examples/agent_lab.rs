@@ -22,8 +22,17 @@ use swoop_core::library::Closure;
 use swoop_core::mission::{find_speed_limit, fly, BaselinePilot, FlightOptions, LimitSearch, Mission, MissionConfig};
 use swoop_core::vehicle::Vehicle;
 
+/// A numeric setting from the environment: unset takes `default`; set to
+/// something that is not a number stops the run naming it (a typo must not
+/// quietly run the default experiment).
 fn env(name: &str, default: f64) -> f64 {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    match std::env::var(name) {
+        Err(_) => default,
+        Ok(v) => v
+            .trim()
+            .parse()
+            .unwrap_or_else(|_| panic!("{name}={v:?} is not a number")),
+    }
 }
 
 fn main() {

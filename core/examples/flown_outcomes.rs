@@ -34,7 +34,10 @@ fn main() {
         let mut pilot = AgentPilot::new(&m, &library, &Closure::default());
         let (report, _) = fly(&m, &mut pilot, &options);
         for o in pilot.take_outcomes() {
-            let d = report.turns[o.turn].decision.clone().unwrap_or_else(swoop_core::decision::Decision::not_confident);
+            let d = report.turns[o.turn]
+                .decision
+                .clone()
+                .unwrap_or_else(swoop_core::decision::Decision::not_confident);
             let measure = EpisodeMeasure {
                 time_s: o.time_s,
                 mean_deviation_m: o.mean_deviation_m,

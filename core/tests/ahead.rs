@@ -155,7 +155,8 @@ fn an_exact_prediction_flies_exactly_the_decisions_made_at_the_entry() {
 fn a_turn_nobody_prepared_stays_with_the_baseline() {
     let m = maze();
     let library = refined_library(&m);
-    let (report, outcomes, _, unprepared) = fly_ahead(&m, &library, AgentConfig::default(), &FlightOptions::default(), false);
+    let (report, outcomes, _, unprepared) =
+        fly_ahead(&m, &library, AgentConfig::default(), &FlightOptions::default(), false);
     assert!(report.succeeded());
     assert!(outcomes.is_empty());
     assert_eq!(unprepared, m.turns.len());

@@ -62,6 +62,9 @@ pub struct FleetReport {
     pub entry_error_m: Percentiles,
     pub entry_error_mps: Percentiles,
     pub off_prediction: u64,
+    /// What preparing a turn cost its worker: thread CPU time and wall time (ms).
+    pub decision_cpu_ms: Percentiles,
+    pub decision_wall_ms: Percentiles,
     /// CPU time of this process over the run (all threads).
     pub cpu_s: f64,
     pub wall_s: f64,
@@ -144,6 +147,18 @@ pub fn build(facts: RunFacts, runs: &[VehicleRun], outcomes: Vec<OutcomeSent>) -
                 .collect::<Vec<_>>(),
         ),
         off_prediction: all.iter().map(|f| f.off_prediction).sum(),
+        decision_cpu_ms: Percentiles::of(
+            &mut all
+                .iter()
+                .flat_map(|f| f.decision_costs.iter().map(|c| c.cpu_ms))
+                .collect::<Vec<_>>(),
+        ),
+        decision_wall_ms: Percentiles::of(
+            &mut all
+                .iter()
+                .flat_map(|f| f.decision_costs.iter().map(|c| c.wall_ms))
+                .collect::<Vec<_>>(),
+        ),
         cpu_s: facts.cpu_s,
         wall_s: facts.wall_s,
         per_vehicle: runs
@@ -158,7 +173,12 @@ pub fn build(facts: RunFacts, runs: &[VehicleRun], outcomes: Vec<OutcomeSent>) -
                 crashes: r
                     .flights
                     .iter()
-                    .filter_map(|f| f.report.crash_reason.as_ref().map(|why| format!("{}: {why}", f.flight_id)))
+                    .filter_map(|f| {
+                        f.report
+                            .crash_reason
+                            .as_ref()
+                            .map(|why| format!("{}: {why}", f.flight_id))
+                    })
                     .collect(),
                 navigation_time_s: r.flights.iter().map(|f| f.report.navigation_time_s).collect(),
                 primitive_turns: r.flights.iter().map(|f| f.primitive_turns).sum(),
@@ -211,6 +231,15 @@ pub fn render(r: &FleetReport) -> String {
         ms(r.entry_error_m.max),
         ms(r.entry_error_mps.max),
         r.off_prediction
+    );
+    let _ = writeln!(
+        out,
+        "a turn's decision on its worker: CPU p50 {} ms, p99 {} ms, max {} ms; wall p50 {} ms, p99 {} ms",
+        ms(r.decision_cpu_ms.p50),
+        ms(r.decision_cpu_ms.p99),
+        ms(r.decision_cpu_ms.max),
+        ms(r.decision_wall_ms.p50),
+        ms(r.decision_wall_ms.p99)
     );
     let _ = writeln!(
         out,

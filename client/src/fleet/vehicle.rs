@@ -59,12 +59,22 @@ pub struct FlightResult {
     pub entry_errors: Vec<EntryError>,
     /// Of those, the ones refused for being beyond the agent's tolerance.
     pub off_prediction: u64,
+    /// Each turn prepared: what it cost its worker.
+    pub decision_costs: Vec<DecisionCost>,
 }
 
-/// A turn decision on its way back from a worker.
+/// A turn decision on its way back from a worker, with what it cost.
 struct Pending {
     turn: usize,
-    answer: mpsc::Receiver<PreparedTurn>,
+    answer: mpsc::Receiver<(PreparedTurn, DecisionCost)>,
+}
+
+/// What preparing one turn took on its worker: CPU time of the thread, and
+/// wall time (the lookup's round trip and any preemption included).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecisionCost {
+    pub cpu_ms: f64,
+    pub wall_ms: f64,
 }
 
 /// Fly every flight of `spec`, one after the other.
@@ -107,6 +117,7 @@ fn fly_one<'a>(
     // The next turn whose decision has not been asked for yet.
     let mut next_to_prepare = 0usize;
     let mut retry_at_s = 0.0;
+    let mut decision_costs = Vec::new();
     // Outcomes measured, held until their recovery has been flown.
     let mut settling: Vec<(f64, OutcomeReport)> = Vec::new();
     loop {
@@ -114,7 +125,8 @@ fn fly_one<'a>(
         // A decision that came back is given to the pilot before the cycle.
         if let Some(p) = &pending {
             match p.answer.try_recv() {
-                Ok(prepared) => {
+                Ok((prepared, cost)) => {
+                    decision_costs.push(cost);
                     pilot.offer(prepared);
                     pending = None;
                 }
@@ -198,6 +210,7 @@ fn fly_one<'a>(
         primitive_turns,
         entry_errors,
         off_prediction,
+        decision_costs,
     }
 }
 
@@ -221,10 +234,28 @@ fn start_preparation<'a>(
     pool.submit(Job {
         deadline: clock.due(t_s + entry_in_s),
         run: Box::new(move || {
+            let (cpu_before_s, wall) = (thread_cpu_s(), std::time::Instant::now());
             if let Some(prediction) = snapshot.predict_entry(mission, t_s, &estimate, k) {
-                let _ = tx.send(snapshot.prepare(mission, &prediction));
+                let prepared = snapshot.prepare(mission, &prediction);
+                let cost = DecisionCost {
+                    cpu_ms: (thread_cpu_s() - cpu_before_s) * 1e3,
+                    wall_ms: wall.elapsed().as_secs_f64() * 1e3,
+                };
+                let _ = tx.send((prepared, cost));
             }
         }),
     });
     Pending { turn: k, answer: rx }
+}
+
+/// CPU time of the calling thread (s); 0 where the clock is not available.
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec, which `ts` is.
+    let ok = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0;
+    if ok {
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    } else {
+        0.0
+    }
 }

@@ -13,12 +13,10 @@ pub struct AgentConfig {
     /// under the flight's crash bound for what the prediction cannot know:
     /// gusts, noise, the mass error).
     pub rollout_max_deviation_m: f64,
-    /// Clearance beyond the collision radius the predicted flight must keep.
-    /// The planner keeps the path 0.15 m beyond the collision radius from
-    /// walls, so 0.1 m left a primitive 5 cm to cut a corner by (maze turn 14:
-    /// every candidate vetoed 0.56 s in); 0.06 m is the margin the deviation
-    /// bound keeps too (0.30 − 0.24 m). With the mass models below, maze over
-    /// training seeds 0–5: 24.5 → 24.9 % nominal, no held-out crash.
+    /// Clearance beyond the collision radius the predicted flight must keep:
+    /// the planner keeps the path 0.15 m beyond it from walls, so 0.1 m left a
+    /// primitive 5 cm to cut a corner by; 0.06 m is the margin the deviation
+    /// bound keeps too (0.30 − 0.24 m) (measurements: RESULTS.md, 'Tuning log').
     pub rollout_clearance_m: f64,
     /// How deep a rollout may nest the switch's choice at a later turn it
     /// reaches (each later turn is asked once; see the rollout in `AgentPilot`).
@@ -34,16 +32,12 @@ pub struct AgentConfig {
     /// ±5 %), and a hand-back that the nominal model recovers from can leave a
     /// heavier vehicle past the bound in the next corner, where the geometric
     /// controller at its limit has no margin. The heavy side is the one that
-    /// crashes — every held-out crash so far drew a mass 4.4–5 % heavy (the
-    /// last, after the clearance change, 4.4–4.7 %), in a
-    /// corner where the baseline itself peaks at 0.296–0.299 m of 0.3 — so it
-    /// is checked at the disturbance model's full +5 %. With ±3.5 % (and the
-    /// 0.06 m clearance) the agent crashed in 1 of 800 held-out maze flights
-    /// (training seeds 0–3, flight seeds 1001–1200), with +5 / −3.5 % in none
-    /// of 600 (training seeds 0–2); without mass models, in 9 of 200.
+    /// crashes, so it is checked at the disturbance model's full +5 %
+    /// (measurements: RESULTS.md, 'Tuning log').
     pub rollout_heavier_fraction: f64,
     /// The light side of the rollout's airframes (see above): 3.5 %; no
-    /// crash has come from a light airframe.
+    /// crash has come from a light airframe (measurements: RESULTS.md,
+    /// 'Tuning log').
     pub rollout_lighter_fraction: f64,
     /// Roll out each candidate's airframes on threads of their own at a turn
     /// entry: the same decisions as one after the other (the verdict and the

@@ -17,11 +17,10 @@ pub struct EpisodeConfig {
     pub physics_dt_s: f64,
     pub control_every_steps: usize,
     /// Leaving the maneuver's path (measured as σ is, see `run_episode`) by
-    /// more than this ends the episode as a crash. 1 m by default, a bound
-    /// against runaway flights only: how far a primitive may stray in the
-    /// real course is the agent's rollout's to judge, with the walls in it
-    /// (0.25, 0.35 and 0.5 m flew the same as 1 m on all three courses,
-    /// measured in session 6 before the exit-speed and σ changes).
+    /// more than this ends the episode as a crash: 1 m by default, a bound
+    /// against runaway flights only, since how far a primitive may stray in
+    /// the real course is the agent's rollout's to judge, with the walls in it
+    /// (measurements: RESULTS.md, 'Tuning log').
     pub max_deviation_m: f64,
     /// After the primitive, the geometric controller's recovery (when the
     /// maneuver carries one) is flown too and must stay this close to the
@@ -31,14 +30,9 @@ pub struct EpisodeConfig {
 }
 
 /// The recovery bound, under the flight's 0.3 m crash bound (the baseline
-/// itself deviates up to 0.22–0.28 m at its limit). Measured with the agent's
-/// candidate fallback, mass-robust rollout and recovery-aware refinement
-/// (`agent_lab` example, training seeds 0–2, nominal flight; held-out seeds
-/// 1001–1200 for crashes): maze / racing / lab improvement 22 / 11 / 0 % at
-/// 0.15 m with 2 of 200 maze flights crashing, 18 / 11 / 3 % at 0.2 m and
-/// 16 / 11 / 3 % at 0.25 m with none, 14 / 9 / 3 % at 0.3 m (seeds 0–1). Tighter rejects
-/// primitives the real course's rollout would accept; looser lets Q favour
-/// primitives the rollout then vetoes.
+/// itself deviates up to 0.22–0.28 m at its limit): tighter rejects primitives
+/// the real course's rollout would accept, looser lets Q favour primitives the
+/// rollout then vetoes (measurements: RESULTS.md, 'Tuning log').
 pub const RECOVERY_MAX_DEVIATION_M: f64 = 0.2;
 
 fn default_recovery_max_deviation_m() -> f64 {
@@ -118,20 +112,14 @@ pub fn run_episode(
     let dt = config.physics_dt_s;
     let steps = (primitive.duration_s / dt).round().max(1.0) as usize;
     let mut tracker = PathTracker::new();
-    // σ (eq 12) is measured from the path the primitive should fly from
-    // where the vehicle really is: the nominal path, with the entry's offset
-    // from it faded out over the first half of the turn (the path the
-    // flatness prior follows). For an entry on the path that is the nominal
-    // path; for the off-path entries course training learns (the baseline
-    // arrives up to 0.11 m off), measuring from the nominal path charged
+    // σ (eq 12) is measured from the guide path (the nominal path with the
+    // entry's offset faded out over the first half of the turn, the path the
+    // flatness prior follows): from the nominal path, the off-path entries
+    // course training learns (the baseline arrives up to 0.11 m off) charged
     // every primitive with the offset it inherits and pushed good ones over
-    // Table II's 0.1 m. Measured with the agent_lab example, training seeds
-    // 0 / 1 / 2, nominal flight: racing 12.2 / 9.6 / 12.4 % → 17.5 / 17.8 /
-    // 17.7 %, maze 26.8 / 23.0 / 21.9 % → 21.8 / 27.6 / 24.8 %, the lab
-    // unchanged; held-out seeds 1001–1200: no crash on any course. The
-    // flight's own crash bound (0.3 m from the nominal path) is the rollout's
-    // to check, in the real course. The episode's own runaway bound
-    // (`max_deviation_m`) is measured from the same path.
+    // Table II's 0.1 m. The runaway bound (`max_deviation_m`) uses the same
+    // path; the flight's crash bound (0.3 m from the nominal path) is the
+    // rollout's to check (measurements: RESULTS.md, 'Tuning log').
     let guide = maneuver.guide_path();
     let (mut dev_sum, mut dev_n) = (0.0, 0usize);
     let mut cmd = nalgebra::Vector4::zeros();

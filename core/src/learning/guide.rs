@@ -73,19 +73,10 @@ fn fast_timing(m: &Maneuver, pts: &[Vector3<f64>], accel_mps2: f64) -> Option<Ve
 
 /// The exit speed bound of [`fast_timing`], relative to the nominal exit speed.
 ///
-/// A primitive that need not slow down to the nominal exit speed is shorter,
-/// and what it saves is kept: the reference resumes at the local goal, the
-/// vehicle, faster than the reference there, runs ahead of it and the
-/// geometric controller brakes along the path, which costs deviation only if
-/// it also has to turn. Measured with the agent_lab example (training seeds
-/// 0 / 1 / 2, nominal flight; held-out seeds 1001–1200 for crashes, training
-/// seed 0), with the rollout that follows every baseline-flown turn and σ
-/// still from the nominal path, this constant edited for each value
-/// (RESULTS.md section 2): at 1.1 maze 21.4 / 18.4 /
-/// 15.1 %, racing 11.3 / 12.8 / 11.4 %, no crash; at 1.5 maze 26.8 / 23.0 /
-/// 21.9 %, racing 12.2 / 9.6 / 12.4 %, crashes 0 of 200 on the maze and 2 on
-/// racing (the baseline: 0 and 2); at 1.75 maze 22.6 / 23.6 / 24.3 %, racing
-/// 13.8 / 9.0 / 11.8 %, crashes 1 and 0; the lab 2.8 % at all three.
+/// Leaving faster than the nominal exit speed shortens the primitive and the
+/// geometric controller brakes along the path after the hand-back; 1.5 was
+/// chosen from 1.1, 1.5 and 1.75 by the `agent_lab` example's improvement and
+/// held-out crashes (measurements: RESULTS.md, 'Tuning log').
 pub const EXIT_SPEED_FACTOR: f64 = 1.5;
 
 /// The path the prior flies and its re-timed stamps within `accel_mps2`.

@@ -14,8 +14,8 @@
 //! The recovery residuals matter: without them a prior refined to 0.02 m at
 //! the local goal could still leave the vehicle so fast or so tilted that
 //! the recovery swung 0.4 m wide, and every episode of it was a crash (maze
-//! turn 0). With them (measured with the agent_lab example, training seeds
-//! 0–2, seeds 1–10): racing 8 → 10–12 %, lab 0 → 3 %, maze about the same.
+//! turn 0). With them the agent's improvement grows on racing and the lab
+//! and stays about the same on the maze (measurements: RESULTS.md, 'Tuning log').
 //!
 //! These simulations are the sampler's model, not episodes: they carry no
 //! disturbance, update no Q and are not counted as iterations. What the
