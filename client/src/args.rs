@@ -92,6 +92,33 @@ pub struct FlyArgs {
     pub server: Option<String>,
     #[command(flatten)]
     pub closure: ClosureArgs,
+    #[command(flatten)]
+    pub agent: AgentArgs,
+}
+
+/// How the agent flies its primitives.
+#[derive(Debug, Args)]
+pub struct AgentArgs {
+    /// `on`: correct each primitive toward the path it flies from the real
+    /// entry on the nominal airframe (bounded thrust and tilt); `off`: the
+    /// paper's open-loop profile, which the learning assumes.
+    #[arg(long, value_enum, default_value = "off")]
+    pub primitive_feedback: Switch,
+}
+
+impl AgentArgs {
+    pub fn config(&self) -> swoop_core::agent::AgentConfig {
+        swoop_core::agent::AgentConfig {
+            primitive_feedback: self.primitive_feedback == Switch::On,
+            ..swoop_core::agent::AgentConfig::default()
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Switch {
+    Off,
+    On,
 }
 
 /// ε of the confidence switch (eq 17).
@@ -177,6 +204,8 @@ pub struct CompareArgs {
     pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub closure: ClosureArgs,
+    #[command(flatten)]
+    pub agent: AgentArgs,
     #[arg(long)]
     pub json: bool,
 }
@@ -471,6 +500,8 @@ pub struct FleetArgs {
     pub speed_scale: Option<f64>,
     #[command(flatten)]
     pub closure: ClosureArgs,
+    #[command(flatten)]
+    pub agent: AgentArgs,
     /// Draw per-vehicle navigation times and the lookup latencies as an SVG in DIR.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<std::path::PathBuf>,

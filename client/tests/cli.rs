@@ -101,6 +101,10 @@ fn bad_input_is_one_line_and_a_non_zero_exit() {
         (vec!["fly", "--course", "maze", "--speed-scale", "fast"], "not a number"),
         (vec!["fly", "--course", "maze", "--controller", "pilot"], "--controller"),
         (
+            vec!["fly", "--course", "maze", "--primitive-feedback", "maybe"],
+            "--primitive-feedback",
+        ),
+        (
             vec!["fly", "--course", "lab", "--trace", "/nonexistent/dir/t.csv"],
             "cannot create trace file",
         ),

@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
-use swoop_core::agent::AgentPilot;
+use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::library::{Closure, PrimitiveSource};
 use swoop_core::mission::{fly, BaselinePilot, FlightOptions, FlightReport, Mission, MissionConfig, TraceRow};
 
@@ -123,6 +123,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
         &mission,
         primitives.source(),
         &closure(&args.closure),
+        args.agent.config(),
         args.seeds,
         args.plot.is_some(),
     );
@@ -144,6 +145,7 @@ pub fn compare(
     mission: &Mission,
     source: &dyn PrimitiveSource,
     closure: &Closure,
+    agent: AgentConfig,
     seeds: u64,
     keep_traces: bool,
 ) -> Comparison {
@@ -154,7 +156,11 @@ pub fn compare(
             ..FlightOptions::default()
         };
         let b = fly(mission, &mut BaselinePilot::new(mission), &options);
-        let a = fly(mission, &mut AgentPilot::new(mission, source, closure), &options);
+        let a = fly(
+            mission,
+            &mut AgentPilot::with_config(mission, source, closure, agent),
+            &options,
+        );
         (b, a)
     };
     let run = |seed: Option<u64>| {

@@ -123,7 +123,14 @@ fn steps(args: &DemoArgs, runtime: &Runtime, server: &RunningServer, say: &dyn F
     ));
     // Flights run on this plain thread: the source blocks on the runtime.
     let source = RemoteLibrary::new(remote, runtime.handle().clone());
-    let comparison = compare(&mission, &source, &closure(&args.closure), args.seeds, true);
+    let comparison = compare(
+        &mission,
+        &source,
+        &closure(&args.closure),
+        swoop_core::agent::AgentConfig::default(),
+        args.seeds,
+        true,
+    );
     if !args.json {
         emit(&render(&comparison))?;
     }

@@ -37,7 +37,7 @@ pub fn run(args: FleetArgs) -> Result<()> {
             parallel_rollouts: false,
             ahead_entry_tolerance_m: args.entry_tolerance_m,
             ahead_entry_tolerance_mps: args.entry_tolerance_mps,
-            ..AgentConfig::default()
+            ..args.agent.config()
         },
     };
     let runtime = remote::runtime()?;

@@ -36,7 +36,12 @@ pub fn run(args: FlyArgs) -> Result<()> {
     let (report, trace) = match &primitives {
         Some(primitives) => fly(
             &mission,
-            &mut AgentPilot::new(&mission, primitives.source(), &closure(&args.closure)),
+            &mut AgentPilot::with_config(
+                &mission,
+                primitives.source(),
+                &closure(&args.closure),
+                args.agent.config(),
+            ),
             &options,
         ),
         None => fly(&mission, &mut BaselinePilot::new(&mission), &options),

@@ -12,16 +12,28 @@ use crate::mission::Mission;
 use crate::primitive::Primitive;
 use nalgebra::Vector3;
 
-/// The primitive flyer for maneuver `m`, in the world frame.
-pub(super) fn flyer_for(mission: &Mission, m: &Maneuver, primitive: Primitive) -> PrimitiveFlyer {
+/// The primitive flyer for maneuver `m`, in the world frame; with
+/// `feedback`, correcting toward the path it flies from `entry` on the
+/// nominal airframe.
+pub(super) fn flyer_for(
+    mission: &Mission,
+    m: &Maneuver,
+    primitive: Primitive,
+    feedback: Option<&State>,
+) -> PrimitiveFlyer {
     let world_path: Vec<Vector3<f64>> = m.path_m.iter().map(|p| m.frame.to_world(p)).collect();
-    PrimitiveFlyer::new(
+    let flyer = PrimitiveFlyer::new(
         &mission.vehicle,
         primitive,
         m.frame.heading_rad,
         world_path,
         m.path_time_s.clone(),
-    )
+    );
+    match feedback {
+        // The flight's physics step and control rate (FlightOptions' defaults).
+        Some(entry) => flyer.with_feedback(&mission.quad, entry, 1e-3, 4),
+        None => flyer,
+    }
 }
 
 /// What a choice at a turn is made within: the mission, the flight time of
@@ -99,7 +111,12 @@ impl AgentPilot<'_> {
             let Some(primitive) = decision.primitive.clone() else {
                 break;
             };
-            let flyer = flyer_for(mission, m, primitive);
+            let flyer = flyer_for(
+                mission,
+                m,
+                primitive,
+                self.config.primitive_feedback.then_some(estimate),
+            );
             let handover = Handover {
                 mission,
                 k,

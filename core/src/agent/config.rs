@@ -51,6 +51,11 @@ pub struct AgentConfig {
     /// (RESULTS.md, fleet).
     pub ahead_entry_tolerance_m: f64,
     pub ahead_entry_tolerance_mps: f64,
+    /// Fly each primitive with feedback toward the path it flies from the
+    /// real entry on the nominal airframe (`control::PrimitiveReference`);
+    /// `false` flies the profile open loop, as the paper and the learning do.
+    /// Off until the learning flies primitives the same way (issue 15).
+    pub primitive_feedback: bool,
 }
 
 impl Default for AgentConfig {
@@ -67,6 +72,7 @@ impl Default for AgentConfig {
             parallel_rollouts: true,
             ahead_entry_tolerance_m: 0.05,
             ahead_entry_tolerance_mps: 0.1,
+            primitive_feedback: false,
         }
     }
 }

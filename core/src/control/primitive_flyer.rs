@@ -12,7 +12,8 @@
 
 use super::attitude::{attitude_torque, AttitudeGains};
 use super::geometric::GeometricGains;
-use crate::dynamics::{State, Wrench};
+use super::primitive_feedback::{correct, FeedbackGains, PrimitiveReference};
+use crate::dynamics::{Quadrotor, State, Wrench};
 use crate::primitive::Primitive;
 use crate::vehicle::{Vehicle, STANDARD_GRAVITY_MPS2};
 use nalgebra::{Rotation3, Vector3};
@@ -32,6 +33,9 @@ pub struct PrimitiveFlyer {
     k_vz: f64,
     mass_kg: f64,
     inertia_kgm2: Vector3<f64>,
+    /// With feedback: the correction's gains and the path it tracks (see
+    /// `primitive_feedback`); `None` flies the profile open loop (the paper).
+    feedback: Option<(FeedbackGains, PrimitiveReference)>,
 }
 
 impl PrimitiveFlyer {
@@ -56,7 +60,22 @@ impl PrimitiveFlyer {
             k_vz: gains.k_v_per_kg,
             mass_kg: vehicle.mass_kg,
             inertia_kgm2: vehicle.inertia_kgm2,
+            feedback: None,
         }
+    }
+
+    /// The same primitive flown with feedback toward the path it flies from
+    /// `entry` on `quad` (the nominal airframe) in still air, sampled at the
+    /// control rate (`dt_s` × `every`).
+    pub fn with_feedback(mut self, quad: &Quadrotor, entry: &State, dt_s: f64, every: usize) -> Self {
+        let reference = PrimitiveReference::nominal(quad, &self, entry, dt_s, every);
+        self.feedback = Some((FeedbackGains::for_vehicle(&quad.vehicle), reference));
+        self
+    }
+
+    /// The path the feedback tracks, when it is on.
+    pub fn reference(&self) -> Option<&PrimitiveReference> {
+        self.feedback.as_ref().map(|(_, r)| r)
     }
 
     pub fn duration_s(&self) -> f64 {
@@ -122,6 +141,16 @@ impl PrimitiveFlyer {
             -pitch_rate * sr + yaw_rate * cr * cp,
         );
         let r = estimate.attitude.to_rotation_matrix();
+        let (z_d, vz_d, az_d) = self.altitude_reference(t_s);
+        let az = az_d + self.k_z * (z_d - estimate.position_m.z) + self.k_vz * (vz_d - estimate.velocity_mps.z);
+        let up = (r * Vector3::z()).z.max(0.2);
+        let mut thrust_n = (self.mass_kg * (STANDARD_GRAVITY_MPS2 + az) / up).max(0.0);
+        let mut r_d = r_d;
+        if let Some((gains, reference)) = &self.feedback {
+            let c = correct(gains, self.mass_kg, &r_d, thrust_n, reference.at(t_s), estimate);
+            r_d = c.attitude;
+            thrust_n = c.thrust_n;
+        }
         let torque_nm = attitude_torque(
             &self.attitude,
             &self.inertia_kgm2,
@@ -130,10 +159,6 @@ impl PrimitiveFlyer {
             &r_d,
             &omega_d,
         );
-        let (z_d, vz_d, az_d) = self.altitude_reference(t_s);
-        let az = az_d + self.k_z * (z_d - estimate.position_m.z) + self.k_vz * (vz_d - estimate.velocity_mps.z);
-        let up = (r * Vector3::z()).z.max(0.2);
-        let thrust_n = (self.mass_kg * (STANDARD_GRAVITY_MPS2 + az) / up).max(0.0);
         Wrench { thrust_n, torque_nm }
     }
 }
