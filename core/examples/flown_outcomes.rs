@@ -1,9 +1,10 @@
 //! What the learned primitives really do in flight, measured as the fleet
 //! reports it (T, σ, δ of each turn a primitive flew), against the learned Q:
-//! `cargo run --release -p swoop-core --example flown_outcomes -- LIBRARY [course] [seeds]`
-//! flies the nominal flight (seed 0 in the table) and disturbance seeds 1..=seeds.
+//! `cargo run --release -p swoop-core --example flown_outcomes -- LIBRARY [course] [seeds] [feedback]`
+//! flies the nominal flight (seed 0 in the table) and disturbance seeds 1..=seeds,
+//! with `feedback` the primitives flown with feedback (`AgentConfig::primitive_feedback`).
 use std::path::Path;
-use swoop_core::agent::AgentPilot;
+use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
 use swoop_core::learning::{EpisodeMeasure, RewardSpec};
 use swoop_core::library::{Closure, Library};
@@ -15,6 +16,10 @@ fn main() {
     let library = Library::load(Path::new(&args.next().expect("a library file"))).expect("a library");
     let name = args.next().unwrap_or_else(|| "maze".into());
     let seeds: u64 = args.next().and_then(|v| v.parse().ok()).unwrap_or(5);
+    let config = AgentConfig {
+        primitive_feedback: args.next().as_deref() == Some("feedback"),
+        ..AgentConfig::default()
+    };
     let course = Course::load(&name).expect("a course");
     let m = Mission::plan(
         &course,
@@ -25,14 +30,17 @@ fn main() {
     .expect("a plan");
     let spec = RewardSpec::default();
     println!("seed turn label T_s sigma_m delta_m reward q visits");
-    let (mut n, mut punished) = (0, 0);
+    let (mut n, mut punished, mut crashed) = (0, 0, 0);
+    let mut times = Vec::new();
     for seed in 0..=seeds {
         let options = FlightOptions {
             seed: (seed > 0).then_some(seed),
             ..FlightOptions::default()
         };
-        let mut pilot = AgentPilot::new(&m, &library, &Closure::default());
+        let mut pilot = AgentPilot::with_config(&m, &library, &Closure::default(), config);
         let (report, _) = fly(&m, &mut pilot, &options);
+        crashed += usize::from(report.crashed);
+        times.extend(report.navigation_time_s);
         for o in pilot.take_outcomes() {
             let d = report.turns[o.turn]
                 .decision
@@ -59,5 +67,5 @@ fn main() {
             );
         }
     }
-    println!("{punished} of {n} primitive turns outside Table II's bounds");
+    println!("{punished} of {n} primitive turns outside Table II's bounds; {crashed} of {} flights crashed, navigation time mean {:.3} s", seeds + 1, times.iter().sum::<f64>() / times.len().max(1) as f64);
 }
