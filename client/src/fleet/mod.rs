@@ -200,13 +200,17 @@ mod tests {
 
     #[test]
     fn the_process_cpu_time_is_read_and_grows() {
+        // Spin until the reading moves (it counts in 10 ms ticks); the wall
+        // clock only bounds the wait, so a reading that never grows fails.
         let before = process_cpu_s();
+        let started = Instant::now();
         let mut x = 0u64;
-        for i in 0..50_000_000u64 {
-            x = x.wrapping_add(i * i);
+        while process_cpu_s() <= before && started.elapsed() < Duration::from_secs(30) {
+            for i in 0..1_000_000u64 {
+                x = std::hint::black_box(x.wrapping_add(i.wrapping_mul(i)));
+            }
         }
-        std::hint::black_box(x);
         let after = process_cpu_s();
-        assert!(after > 0.0 && after >= before, "{before} -> {after}");
+        assert!(after > before, "{before} -> {after} ({x})");
     }
 }

@@ -129,15 +129,28 @@ pub fn correct(
         };
     }
     let wanted = force_n / force_n.norm();
+    // `angle` clamps the cosine; nalgebra's `rotation_between` does not, and
+    // turned a 1e-15 m/s² correction into a NaN attitude (1.0000000000000002.acos()).
     let angle = axis_ff.angle(&wanted);
-    let axis = if angle > gains.max_tilt_rad {
-        // Turn the thrust axis toward the wanted one by the bound only.
-        let about = Unit::new_normalize(axis_ff.cross(&wanted));
-        Rotation3::from_axis_angle(&about, gains.max_tilt_rad) * axis_ff
-    } else {
-        wanted
-    };
-    let tilt = Rotation3::rotation_between(&axis_ff, &axis).unwrap_or_else(Rotation3::identity);
+    if angle < 1e-9 {
+        return Correction {
+            attitude: *attitude,
+            thrust_n: force_n.dot(&axis_ff).max(0.0),
+            accel_mps2,
+        };
+    }
+    // Turn the thrust axis toward the wanted one, by at most the bound; a
+    // wanted axis opposite the profile's is turned about any perpendicular.
+    let about = Unit::try_new(axis_ff.cross(&wanted), 1e-12).unwrap_or_else(|| {
+        let other = if axis_ff.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        Unit::new_normalize(axis_ff.cross(&other))
+    });
+    let tilt = Rotation3::from_axis_angle(&about, angle.min(gains.max_tilt_rad));
+    let axis = tilt * axis_ff;
     Correction {
         attitude: tilt * attitude,
         thrust_n: force_n.dot(&axis).max(0.0),
@@ -205,6 +218,27 @@ mod tests {
         let tilt = (attitude * Vector3::z()).angle(&(c.attitude * Vector3::z()));
         assert!(tilt <= g.max_tilt_rad + 1e-9, "{tilt}");
         assert!(c.thrust_n >= 0.0);
+    }
+
+    #[test]
+    fn a_rounding_sized_or_an_opposite_demand_stays_finite() {
+        let g = FeedbackGains::for_vehicle(&Vehicle::fpv250());
+        let attitude = Rotation3::from_euler_angles(1.2950631924806375, -0.12589668487222877, 0.7);
+        let s = hovering_at(Vector3::new(3.7, 1.7, 1.5));
+        let tiny = (s.position_m + Vector3::new(-2.4e-16, -1.2e-16, 0.0), s.velocity_mps);
+        let c = correct(&g, 0.5, &attitude, 5.18, tiny, &s);
+        assert!(
+            c.thrust_n.is_finite() && c.attitude.matrix().iter().all(|v| v.is_finite()),
+            "{c:?}"
+        );
+        assert!((c.attitude.matrix() - attitude.matrix()).norm() < 1e-12);
+        // All the force asked for points against the profile's thrust axis.
+        let below = (s.position_m - (attitude * Vector3::z()) * 100.0, s.velocity_mps);
+        let c = correct(&g, 0.5, &attitude, 0.0, below, &s);
+        assert!(
+            c.thrust_n.is_finite() && c.attitude.matrix().iter().all(|v| v.is_finite()),
+            "{c:?}"
+        );
     }
 
     #[test]
