@@ -194,10 +194,7 @@ fn fly_one<'a>(
     }
     let late = pilot.unprepared_entries() as u64;
     let entry_errors = pilot.entry_errors().to_vec();
-    let off_prediction = entry_errors
-        .iter()
-        .filter(|e| e.off_m > spec.agent.ahead_entry_tolerance_m || e.off_mps > spec.agent.ahead_entry_tolerance_mps)
-        .count() as u64;
+    let off_prediction = entry_errors.iter().filter(|e| e.refused).count() as u64;
     let (report, _) = flight.finish(&pilot);
     let primitive_turns = report.turns.iter().filter(|t| t.authority == "primitive").count() as u64;
     FlightResult {

@@ -45,6 +45,8 @@ pub struct PreparedTurn {
 pub struct EntryError {
     pub off_m: f64,
     pub off_mps: f64,
+    /// Beyond the agent's tolerance: the baseline flew the turn.
+    pub refused: bool,
 }
 
 impl PreparedTurn {
@@ -179,14 +181,15 @@ impl<'a> AgentPilot<'a> {
         let predicted = &prepared.prediction.state;
         let off_m = (estimate.position_m - predicted.position_m).norm();
         let off_mps = (estimate.velocity_mps - predicted.velocity_mps).norm();
+        let refused = off_m > self.config.ahead_entry_tolerance_m || off_mps > self.config.ahead_entry_tolerance_mps;
         if prepared.flyer.is_some() {
-            self.entry_errors.push(EntryError { off_m, off_mps });
+            self.entry_errors.push(EntryError {
+                off_m,
+                off_mps,
+                refused,
+            });
         }
-        let tolerance = (
-            self.config.ahead_entry_tolerance_m,
-            self.config.ahead_entry_tolerance_mps,
-        );
-        if prepared.flyer.is_some() && (off_m > tolerance.0 || off_mps > tolerance.1) {
+        if prepared.flyer.is_some() && refused {
             decision.veto = Some(format!(
                 "entered {off_m:.3} m and {off_mps:.2} m/s from the predicted entry its rollout checked"
             ));
