@@ -100,9 +100,10 @@ pub struct FlyArgs {
 #[derive(Debug, Args)]
 pub struct AgentArgs {
     /// `on`: correct each primitive toward the path it flies from the real
-    /// entry on the nominal airframe (bounded thrust and tilt); `off`: the
-    /// paper's open-loop profile, which the learning assumes.
-    #[arg(long, value_enum, default_value = "off")]
+    /// entry on the nominal airframe (bounded thrust and tilt), as the
+    /// training does by default; `off`: the paper's open-loop profile (for a
+    /// library trained with `train --primitive-feedback off`).
+    #[arg(long, value_enum, default_value = "on")]
     pub primitive_feedback: Switch,
 }
 
@@ -180,6 +181,11 @@ pub struct TrainArgs {
     /// Airframe file (default: the FPV250). Local training only.
     #[arg(long)]
     pub vehicle: Option<PathBuf>,
+    /// How the training episodes (and the passes' agent) fly primitives:
+    /// `on` (the default) with feedback, as `fly --primitive-feedback on`
+    /// will, `off` open loop, as the paper. Local training only.
+    #[arg(long, value_enum)]
+    pub primitive_feedback: Option<Switch>,
     #[arg(long)]
     pub json: bool,
 }

@@ -105,6 +105,18 @@ fn bad_input_is_one_line_and_a_non_zero_exit() {
             "--primitive-feedback",
         ),
         (
+            vec![
+                "train",
+                "--course",
+                "lab",
+                "--library",
+                "x.json",
+                "--primitive-feedback",
+                "1",
+            ],
+            "--primitive-feedback",
+        ),
+        (
             vec!["fly", "--course", "lab", "--trace", "/nonexistent/dir/t.csv"],
             "cannot create trace file",
         ),
@@ -169,6 +181,7 @@ fn train_fly_agent_and_compare_work_together() {
     for key in ["positive_q_maneuvers", "wall_time_s", "primitives"] {
         assert!(v.get(key).is_some(), "train summary lacks {key}");
     }
+    assert_eq!(v["primitive_feedback"], true, "feedback is the default");
     let file: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&lib).unwrap()).unwrap();
     assert_eq!(file["format"], "swoop-library");
 

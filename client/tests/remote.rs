@@ -250,6 +250,18 @@ fn bad_remote_arguments_are_refused() {
         &swoop(&["train", "--course", "lab", "--server", "http://h:1", "--threads", "2"]),
         "--threads",
     );
+    assert_one_line_error(
+        &swoop(&[
+            "train",
+            "--course",
+            "lab",
+            "--server",
+            "http://h:1",
+            "--primitive-feedback",
+            "off",
+        ]),
+        "--primitive-feedback applies to training here",
+    );
     let server = TestServer::start();
     assert_one_line_error(
         &swoop(&["train", "--course", "nowhere", "--server", &server.url]),

@@ -12,9 +12,11 @@
 //! switch's ε_u, ε_λ), WT (the reward's weight on time, the rest split between σ and δ),
 //! DMASS / DGUST / DJIT (the training episodes' mass fraction, gust force, entry jitter;
 //! NODIST=1 trains without disturbances), ITER, PASSES, SEED (training seed), SEEDS (how many disturbance seeds to fly, from
-//! SEED0 = 1; WHY explains agent crashes), RETUNE (search the baseline limit for these
+//! SEED0 = 1; WHY explains agent crashes), FB (1: primitives flown with feedback, in the
+//! training episodes and passes and by the final agent), RETUNE (search the baseline limit for these
 //! settings first; RETUNE=nominal with the nominal flight as the only scenario), SCALE (fly
-//! at this speed scale), VERBOSE (per-turn decisions).
+//! at this speed scale), VERBOSE (per-turn decisions), TRACE (the nominal flights' deviation
+//! and speed every 50 ms, baseline and agent side by side).
 use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
 use swoop_core::learning::{train_course, LearningConfig};
@@ -71,6 +73,10 @@ fn main() {
     }
     if env("NODIST", 0.0) != 0.0 {
         lc.disturbance = None;
+    }
+    if env("FB", 0.0) != 0.0 {
+        lc.episode.primitive_feedback = true;
+        ac.primitive_feedback = true;
     }
     let passes = env("PASSES", 5.0) as usize;
     let seeds = env("SEEDS", 0.0) as u64;
@@ -130,6 +136,40 @@ fn main() {
                     tb.execution_time_s.unwrap_or(f64::NAN),
                     ta.execution_time_s.unwrap_or(f64::NAN)
                 );
+            }
+        }
+        if std::env::var("TRACE").is_ok() {
+            let o = FlightOptions {
+                record_trace: true,
+                ..FlightOptions::default()
+            };
+            let (_, tb) = fly(&m, &mut BaselinePilot::new(&m), &o);
+            let (_, ta) = fly(&m, &mut AgentPilot::with_config(&m, &lib, &closure, ac), &o);
+            let entries: Vec<(usize, f64, f64)> = b
+                .turns
+                .iter()
+                .zip(&a.turns)
+                .map(|(x, y)| {
+                    (
+                        x.index,
+                        x.entry_time_s.unwrap_or(f64::NAN),
+                        y.entry_time_s.unwrap_or(f64::NAN),
+                    )
+                })
+                .collect();
+            println!("  turn entries (baseline / agent): {entries:.2?}");
+            for k in (0..tb.len().max(ta.len())).step_by(50) {
+                let row = |t: &[swoop_core::mission::TraceRow]| {
+                    t.get(k).map_or(String::from("-"), |r| {
+                        format!(
+                            "{:?} dev {:.3} v {:.2}",
+                            r.authority,
+                            r.deviation_m,
+                            r.state.velocity_mps.norm()
+                        )
+                    })
+                };
+                println!("  {:6.2}s  {:40}  {}", k as f64 * 1e-3, row(&tb), row(&ta));
             }
         }
         let mut crashes = (0, 0);

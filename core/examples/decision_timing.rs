@@ -11,6 +11,8 @@
 //! take over 1 ms (the decisions) and the slowest three, in ms.
 //!
 //! `cargo run --release -p swoop-core --example decision_timing -- maze racing lab`
+//! (`FB=1`: primitives flown with feedback, in training and in flight; `FB=0` open loop;
+//! unset: the defaults).
 use std::time::Instant;
 use swoop_core::agent::{AgentConfig, AgentPilot};
 use swoop_core::course::Course;
@@ -38,10 +40,10 @@ impl Pilot for Timed<'_> {
 }
 
 /// Every call's wall time in ms, in flight order.
-fn calls_ms(m: &Mission, lib: &Library, closure: &Closure, parallel_rollouts: bool) -> Vec<f64> {
+fn calls_ms(m: &Mission, lib: &Library, closure: &Closure, agent: AgentConfig, parallel_rollouts: bool) -> Vec<f64> {
     let config = AgentConfig {
         parallel_rollouts,
-        ..AgentConfig::default()
+        ..agent
     };
     let mut p = Timed {
         inner: AgentPilot::with_config(m, lib, closure, config),
@@ -79,13 +81,23 @@ fn main() {
         )
         .unwrap();
         let closure = Closure::default();
-        let lib = train_course(&m, &LearningConfig::default(), 0, 2, 5, &closure, &|_| {});
-        let (r, _) = fly(&m, &mut AgentPilot::new(&m, &lib, &closure), &FlightOptions::default());
+        let mut learning = LearningConfig::default();
+        let mut agent = AgentConfig::default();
+        if let Ok(fb) = std::env::var("FB") {
+            learning.episode.primitive_feedback = fb == "1";
+            agent.primitive_feedback = fb == "1";
+        }
+        let lib = train_course(&m, &learning, 0, 2, 5, &closure, &|_| {});
+        let (r, _) = fly(
+            &m,
+            &mut AgentPilot::with_config(&m, &lib, &closure, agent),
+            &FlightOptions::default(),
+        );
         let mut by_mode: [Vec<Vec<f64>>; 2] = [vec![], vec![]];
         // The modes take turns, so that both meet the same spells of load.
         for _ in 0..runs {
             for (mode, parallel) in [false, true].into_iter().enumerate() {
-                by_mode[mode].push(calls_ms(&m, &lib, &closure, parallel));
+                by_mode[mode].push(calls_ms(&m, &lib, &closure, agent, parallel));
             }
         }
         println!(

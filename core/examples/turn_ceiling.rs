@@ -8,7 +8,7 @@
 //!
 //! `cargo run --release -p swoop-core --example turn_ceiling -- racing`
 //! (`SEEDS`: training seeds 0..SEEDS, 6 by default; `SPAN`: the turn span before and after
-//! the corner, m).
+//! the corner, m; `FB=1`: the training episodes fly primitives with feedback).
 use swoop_core::course::Course;
 use swoop_core::learning::{train_course, LearningConfig};
 use swoop_core::library::Closure;
@@ -64,8 +64,10 @@ fn main() {
             turn_s.len()
         );
         let closure = Closure::default();
+        let mut learning = LearningConfig::default();
+        learning.episode.primitive_feedback = std::env::var("FB").is_ok_and(|v| v == "1");
         for seed in 0..seeds {
-            let library = train_course(&m, &LearningConfig::default(), seed, 2, 5, &closure, &|_| {});
+            let library = train_course(&m, &learning, seed, 2, 5, &closure, &|_| {});
             let ceiling = |visits: u64| {
                 let fastest = fastest_per_turn(&library, turn_s.len(), visits);
                 let saved_s: f64 = turn_s

@@ -301,7 +301,7 @@ fn course_training_learns_the_state_a_vetoed_hand_over_would_have_entered_the_ne
         .map(|(_, state)| state.velocity_mps.norm())
         .collect();
     assert!(!predicted.is_empty(), "the rollout recorded no state at turn {}", k + 1);
-    let fresh = states_met(&blocked, &library, &closure, 2);
+    let fresh = states_met(&blocked, &library, &closure, &AgentConfig::default(), 2);
     let next: Vec<(&str, f64)> = fresh
         .iter()
         .filter(|(label, _)| label.contains(&format!("turn {} (", k + 1)))

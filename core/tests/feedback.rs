@@ -1,15 +1,18 @@
 //! Primitives flown with feedback: on the nominal airframe from the entry the
 //! reference was flown from, the flight is the open-loop one; with the mass
 //! pinned 5 % heavy, a primitive flown with feedback ends its turn closer to
-//! the local goal than the same primitive flown open loop.
+//! the local goal than the same primitive flown open loop; a training episode
+//! flies the primitive the same way.
 
 use nalgebra::Vector3;
 use swoop_core::control::PrimitiveFlyer;
 use swoop_core::course::Course;
 use swoop_core::dynamics::{allocate, Environment, Quadrotor, State};
-use swoop_core::learning::{course_turns, entry_state, flatness_prior, refine_prior, EpisodeConfig, RefineConfig};
+use swoop_core::learning::{
+    course_turns, entry_state, flatness_prior, refine_prior, run_episode, EpisodeConfig, RefineConfig,
+};
 use swoop_core::maneuver::Maneuver;
-use swoop_core::mission::{Mission, MissionConfig};
+use swoop_core::mission::{Disturbance, DisturbanceLevel, Mission, MissionConfig};
 use swoop_core::primitive::Primitive;
 use swoop_core::vehicle::Vehicle;
 
@@ -108,4 +111,69 @@ fn a_heavier_airframe_ends_closer_to_the_local_goal_with_feedback() {
     }
     assert!(tried >= 4, "too few turns with a prior: {tried}");
     assert_eq!(better, tried, "feedback must bring every heavy turn closer to its goal");
+}
+
+/// A disturbance of mass alone, pinned at `mass_scale`.
+fn mass_only(mass_scale: f64) -> Disturbance {
+    let level = DisturbanceLevel {
+        gust_force_n: 0.0,
+        position_noise_m: 0.0,
+        velocity_noise_mps: 0.0,
+        initial_jitter_m: 0.0,
+        initial_speed_fraction: 0.0,
+        ..DisturbanceLevel::default()
+    };
+    let mut d = Disturbance::new(1, level);
+    d.mass_scale = mass_scale;
+    d
+}
+
+#[test]
+fn training_episodes_fly_the_primitive_the_way_the_agent_does() {
+    let (quad, turns) = maze_turns();
+    let open_loop = EpisodeConfig {
+        primitive_feedback: false,
+        ..EpisodeConfig::default()
+    };
+    let feedback = EpisodeConfig {
+        primitive_feedback: true,
+        ..EpisodeConfig::default()
+    };
+    let mut tried = 0;
+    for man in turns.iter().take(6) {
+        let Some(primitive) = refined(&quad, man) else {
+            continue;
+        };
+        // Undisturbed, the episode is the open-loop one: the same measure.
+        let a = run_episode(&quad, man, &primitive, None, &open_loop);
+        let b = run_episode(&quad, man, &primitive, None, &feedback);
+        assert!((a.goal_deviation_m - b.goal_deviation_m).abs() < 1e-6, "{a:?} vs {b:?}");
+        assert!((a.mean_deviation_m - b.mean_deviation_m).abs() < 1e-6, "{a:?} vs {b:?}");
+        // 5 % heavy, the episode's δ is what the feedback flight reaches:
+        // the same as the flyer flown by hand, and closer than open loop.
+        let heavy_open = run_episode(&quad, man, &primitive, Some(&mut mass_only(1.05)), &open_loop);
+        let heavy_fb = run_episode(&quad, man, &primitive, Some(&mut mass_only(1.05)), &feedback);
+        let mut v = quad.vehicle.clone();
+        v.mass_kg *= 1.05;
+        let entry = entry_state(&quad, man);
+        let by_hand = fly(
+            &Quadrotor::new(v),
+            flyer(&quad, man, primitive).with_feedback(&quad, &entry, DT_S, EVERY),
+            &entry,
+        );
+        let by_hand_m = (by_hand - man.local_goal_m()).norm();
+        assert!(
+            (heavy_fb.goal_deviation_m - by_hand_m).abs() < 1e-9,
+            "episode δ {} vs the flight's {by_hand_m}",
+            heavy_fb.goal_deviation_m
+        );
+        assert!(
+            heavy_fb.goal_deviation_m < heavy_open.goal_deviation_m,
+            "feedback δ {} not below open loop {}",
+            heavy_fb.goal_deviation_m,
+            heavy_open.goal_deviation_m
+        );
+        tried += 1;
+    }
+    assert!(tried >= 3, "too few turns with a prior: {tried}");
 }

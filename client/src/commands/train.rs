@@ -24,6 +24,9 @@ struct TrainSummary {
     iterations: u32,
     seed: u64,
     threads: usize,
+    /// Whether the episodes flew primitives with feedback (the library must
+    /// be flown the same way).
+    primitive_feedback: bool,
     wall_time_s: f64,
 }
 
@@ -52,10 +55,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
         || std::thread::available_parallelism().map_or(1, |n| n.get()),
         |t| t as usize,
     );
-    let config = LearningConfig {
+    let mut config = LearningConfig {
         iterations: args.iterations as usize,
         ..LearningConfig::default()
     };
+    if let Some(feedback) = args.primitive_feedback {
+        config.episode.primitive_feedback = feedback == crate::args::Switch::On;
+    }
     let bar = ProgressBar::new(mission.as_ref().map_or(set.len(), |m| m.turns.len()) as u64);
     bar.set_draw_target(ProgressDrawTarget::stderr());
     bar.set_style(
@@ -106,17 +112,19 @@ pub fn run(args: TrainArgs) -> Result<()> {
         iterations: args.iterations,
         seed: args.seed,
         threads,
+        primitive_feedback: config.episode.primitive_feedback,
         wall_time_s,
     };
     if args.json {
         emit_json(&summary)
     } else {
         emit(&format!(
-            "trained {} ({} maneuvers, {} episodes, {} with a positive-Q primitive) in {:.2} s on {} threads; wrote {}\n",
+            "trained {} ({} maneuvers, {} episodes, {} with a positive-Q primitive, primitives flown {}) in {:.2} s on {} threads; wrote {}\n",
             summary.training_set,
             summary.maneuvers,
             summary.episodes,
             summary.positive_q_maneuvers,
+            if summary.primitive_feedback { "with feedback" } else { "open loop" },
             wall_time_s,
             threads,
             summary.library

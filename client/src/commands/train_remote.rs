@@ -23,6 +23,9 @@ pub fn run(args: &TrainArgs, url: &str) -> Result<()> {
     if args.threads.is_some() {
         bail!("--threads applies to training here; a server trains with its own workers");
     }
+    if args.primitive_feedback.is_some() {
+        bail!("--primitive-feedback applies to training here; a server trains with its own default (on)");
+    }
     if args.vehicle.is_some() {
         bail!("--vehicle applies to training here; a server trains its own airframe");
     }

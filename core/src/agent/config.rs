@@ -52,9 +52,10 @@ pub struct AgentConfig {
     pub ahead_entry_tolerance_m: f64,
     pub ahead_entry_tolerance_mps: f64,
     /// Fly each primitive with feedback toward the path it flies from the
-    /// real entry on the nominal airframe (`control::PrimitiveReference`);
-    /// `false` flies the profile open loop, as the paper and the learning do.
-    /// Off until the learning flies primitives the same way (issue 15).
+    /// real entry on the nominal airframe (`control::PrimitiveReference`), as
+    /// the training episodes do by default (`EpisodeConfig`); `false` flies
+    /// the profile open loop, as the paper. On: chosen by measurement
+    /// (RESULTS.md, 'Robust primitives').
     pub primitive_feedback: bool,
 }
 
@@ -72,7 +73,7 @@ impl Default for AgentConfig {
             parallel_rollouts: true,
             ahead_entry_tolerance_m: 0.05,
             ahead_entry_tolerance_mps: 0.1,
-            primitive_feedback: false,
+            primitive_feedback: true,
         }
     }
 }

@@ -12,7 +12,7 @@
 use super::batch::train_all;
 use super::catalog::course_turns;
 use super::trainer::LearningConfig;
-use crate::agent::AgentPilot;
+use crate::agent::{AgentConfig, AgentPilot};
 use crate::library::{Closure, Library, PrimitiveSource};
 use crate::maneuver::Maneuver;
 use crate::mission::{fly, FlightOptions, Mission};
@@ -30,7 +30,7 @@ pub fn train_course(
     let first = course_turns(mission);
     let mut library = train_all(&mission.quad, &first, config, seed, threads, progress);
     for pass in 1..passes.max(1) {
-        let fresh = states_met(mission, &library, closure, pass + 1);
+        let fresh = states_met(mission, &library, closure, &pass_agent(config), pass + 1);
         if fresh.is_empty() {
             break;
         }
@@ -47,22 +47,37 @@ pub fn train_course(
     library
 }
 
+/// The agent a later pass flies: the default one, flying primitives the way
+/// the episodes do.
+pub fn pass_agent(config: &LearningConfig) -> AgentConfig {
+    AgentConfig {
+        primitive_feedback: config.episode.primitive_feedback,
+        ..AgentConfig::default()
+    }
+}
+
 /// The run seed of pass `pass` (1-based): each pass explores afresh.
 pub fn pass_seed(seed: u64, pass: usize) -> u64 {
     seed.wrapping_add(pass.saturating_sub(1) as u64)
 }
 
-/// The maneuvers of pass `pass` (≥ 2): fly the agent with `library`, record
+/// The maneuvers of pass `pass` (≥ 2): fly the agent `agent` with `library`, record
 /// the state it really enters each turn in, and keep those the library is
 /// not yet confident about, labelled with the pass; then the states its
 /// rollouts predicted it would enter later turns in after a hand-over,
 /// where the switch was not confident (labelled "predicted").
-pub fn states_met(mission: &Mission, library: &Library, closure: &Closure, pass: usize) -> Vec<(String, Maneuver)> {
+pub fn states_met(
+    mission: &Mission,
+    library: &Library,
+    closure: &Closure,
+    agent: &AgentConfig,
+    pass: usize,
+) -> Vec<(String, Maneuver)> {
     let options = FlightOptions {
         record_trace: true,
         ..FlightOptions::default()
     };
-    let mut pilot = AgentPilot::new(mission, library, closure);
+    let mut pilot = AgentPilot::with_config(mission, library, closure, *agent);
     let (report, trace) = fly(mission, &mut pilot, &options);
     let mut fresh: Vec<(String, Maneuver)> = Vec::new();
     // (turn, entry speed) of each maneuver in `fresh`.

@@ -27,6 +27,13 @@ pub struct EpisodeConfig {
     /// path; infinite skips it.
     #[serde(default = "default_recovery_max_deviation_m")]
     pub recovery_max_deviation_m: f64,
+    /// Fly each primitive with feedback toward the path it flies from the
+    /// episode's real entry on the nominal airframe, as the agent does with
+    /// `AgentConfig::primitive_feedback`, so that Q describes that flight
+    /// (on by default, chosen by measurement: RESULTS.md, 'Robust
+    /// primitives'); `false` flies the profile open loop (the paper).
+    #[serde(default = "default_primitive_feedback")]
+    pub primitive_feedback: bool,
 }
 
 /// The recovery bound, under the flight's 0.3 m crash bound (the baseline
@@ -39,6 +46,10 @@ fn default_recovery_max_deviation_m() -> f64 {
     RECOVERY_MAX_DEVIATION_M
 }
 
+fn default_primitive_feedback() -> bool {
+    true
+}
+
 impl Default for EpisodeConfig {
     fn default() -> Self {
         Self {
@@ -46,6 +57,7 @@ impl Default for EpisodeConfig {
             control_every_steps: 4,
             max_deviation_m: 1.0,
             recovery_max_deviation_m: default_recovery_max_deviation_m(),
+            primitive_feedback: default_primitive_feedback(),
         }
     }
 }
@@ -102,6 +114,7 @@ pub fn run_episode(
         state.position_m += d.initial_offset_m;
         state.velocity_mps *= d.initial_speed_scale;
     }
+    let dt = config.physics_dt_s;
     let mut flyer = PrimitiveFlyer::new(
         &quad.vehicle,
         primitive.clone(),
@@ -109,7 +122,12 @@ pub fn run_episode(
         maneuver.path_m.clone(),
         maneuver.path_time_s.clone(),
     );
-    let dt = config.physics_dt_s;
+    if config.primitive_feedback {
+        // The reference starts from where the vehicle really is (the entry
+        // jitter included), on the nominal airframe: what the agent's flyer
+        // tracks from its estimate at the entry.
+        flyer = flyer.with_feedback(quad, &state, dt, config.control_every_steps);
+    }
     let steps = (primitive.duration_s / dt).round().max(1.0) as usize;
     let mut tracker = PathTracker::new();
     // σ (eq 12) is measured from the guide path (the nominal path with the

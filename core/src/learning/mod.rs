@@ -14,7 +14,7 @@ mod trainer;
 
 pub use batch::{maneuver_seed, train_all};
 pub use catalog::{course_turns, standard_catalog, synthetic_turn};
-pub use course::{pass_seed, states_met, train_course};
+pub use course::{pass_agent, pass_seed, states_met, train_course};
 pub use episode::{attitude_for, entry_state, run_episode, EpisodeConfig};
 pub use refine::{refine_prior, refined_priors, RefineConfig};
 pub use reward::{Bounds, EpisodeMeasure, Reward, RewardSpec, BEST, PUNISHMENT};

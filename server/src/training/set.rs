@@ -4,7 +4,7 @@
 
 use crate::model::{JobSpec, TrainingTarget};
 use swoop_core::course::Course;
-use swoop_core::learning::{course_turns, standard_catalog, states_met, LearningConfig};
+use swoop_core::learning::{course_turns, pass_agent, standard_catalog, states_met, LearningConfig};
 use swoop_core::library::{Closure, Library};
 use swoop_core::maneuver::Maneuver;
 use swoop_core::mission::{Mission, MissionConfig};
@@ -40,9 +40,9 @@ pub fn first_pass(spec: &JobSpec, vehicle: &Vehicle) -> Result<(Ground, Vec<(Str
 }
 
 /// Pass `pass` ≥ 2 of a course job, given everything the job learned so far.
-pub fn later_pass(ground: &Ground, so_far: &Library, pass: u32) -> Vec<(String, Maneuver)> {
+pub fn later_pass(ground: &Ground, so_far: &Library, config: &LearningConfig, pass: u32) -> Vec<(String, Maneuver)> {
     match ground {
-        Ground::Course(mission) => states_met(mission, so_far, &Closure::default(), pass as usize),
+        Ground::Course(mission) => states_met(mission, so_far, &Closure::default(), &pass_agent(config), pass as usize),
         Ground::Catalog => Vec::new(),
     }
 }

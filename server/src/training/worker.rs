@@ -191,7 +191,8 @@ impl Worker {
                         .collect(),
                 };
                 let g = Arc::clone(&ground);
-                items = blocking(move || later_pass(&g, &so_far, pass)).await?;
+                let c = Arc::clone(&config);
+                items = blocking(move || later_pass(&g, &so_far, &c, pass)).await?;
                 if items.is_empty() {
                     break;
                 }
