@@ -13,7 +13,7 @@
 //! DMASS / DGUST / DJIT (the training episodes' mass fraction, gust force, entry jitter;
 //! NODIST=1 trains without disturbances), ITER, PASSES, SEED (training seed), SEEDS (how many disturbance seeds to fly, from
 //! SEED0 = 1; WHY explains agent crashes), FB (1: primitives flown with feedback, in the
-//! training episodes and passes and by the final agent), RETUNE (search the baseline limit for these
+//! training episodes and passes and by the final agent; 0: open loop; unset: the defaults), RETUNE (search the baseline limit for these
 //! settings first; RETUNE=nominal with the nominal flight as the only scenario), SCALE (fly
 //! at this speed scale), VERBOSE (per-turn decisions), TRACE (the nominal flights' deviation
 //! and speed every 50 ms, baseline and agent side by side).
@@ -74,9 +74,10 @@ fn main() {
     if env("NODIST", 0.0) != 0.0 {
         lc.disturbance = None;
     }
-    if env("FB", 0.0) != 0.0 {
-        lc.episode.primitive_feedback = true;
-        ac.primitive_feedback = true;
+    if std::env::var("FB").is_ok() {
+        let on = env("FB", 1.0) != 0.0;
+        lc.episode.primitive_feedback = on;
+        ac.primitive_feedback = on;
     }
     let passes = env("PASSES", 5.0) as usize;
     let seeds = env("SEEDS", 0.0) as u64;

@@ -8,7 +8,8 @@
 //!
 //! `cargo run --release -p swoop-core --example turn_ceiling -- racing`
 //! (`SEEDS`: training seeds 0..SEEDS, 6 by default; `SPAN`: the turn span before and after
-//! the corner, m; `FB=1`: the training episodes fly primitives with feedback).
+//! the corner, m; `FB=1` / `FB=0`: the training episodes fly primitives with feedback / open loop;
+//! unset: the default).
 use swoop_core::course::Course;
 use swoop_core::learning::{train_course, LearningConfig};
 use swoop_core::library::Closure;
@@ -65,7 +66,9 @@ fn main() {
         );
         let closure = Closure::default();
         let mut learning = LearningConfig::default();
-        learning.episode.primitive_feedback = std::env::var("FB").is_ok_and(|v| v == "1");
+        if let Ok(fb) = std::env::var("FB") {
+            learning.episode.primitive_feedback = fb == "1";
+        }
         for seed in 0..seeds {
             let library = train_course(&m, &learning, seed, 2, 5, &closure, &|_| {});
             let ceiling = |visits: u64| {
