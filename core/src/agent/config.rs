@@ -11,7 +11,7 @@ pub struct AgentConfig {
     pub rollout_recovery_s: f64,
     /// Largest predicted deviation from the path the rollout accepts (a margin
     /// under the flight's crash bound for what the prediction cannot know:
-    /// gusts, noise, the mass error).
+    /// gusts, noise, the mass error; measurements: RESULTS.md, 'Tuning log').
     pub rollout_max_deviation_m: f64,
     /// Clearance beyond the collision radius the predicted flight must keep:
     /// the planner keeps the path 0.15 m beyond it from walls, so 0.1 m left a
