@@ -7,8 +7,7 @@
 //! and the primitive flies exactly as learned (eq 9 unchanged).
 
 use super::geometric::GeometricGains;
-use super::primitive_flyer::PrimitiveFlyer;
-use crate::dynamics::{allocate, Environment, Quadrotor, State};
+use crate::dynamics::State;
 use crate::vehicle::Vehicle;
 use nalgebra::{Rotation3, Unit, Vector3};
 
@@ -43,7 +42,8 @@ impl FeedbackGains {
 }
 
 /// The path a primitive flies from a given entry on the nominal airframe in
-/// still air, one sample per control update from the entry.
+/// still air, one sample per control update from the entry (flown by
+/// `PrimitiveFlyer::with_feedback`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrimitiveReference {
     pub sample_s: f64,
@@ -52,30 +52,6 @@ pub struct PrimitiveReference {
 }
 
 impl PrimitiveReference {
-    /// Fly `flyer` open loop from `entry` on `quad` (physics step `dt_s`,
-    /// control every `every` steps) and keep the state at each control update.
-    pub fn nominal(quad: &Quadrotor, flyer: &PrimitiveFlyer, entry: &State, dt_s: f64, every: usize) -> Self {
-        let mut flyer = flyer.clone();
-        let every = every.max(1);
-        let steps = (flyer.duration_s() / dt_s).round().max(1.0) as usize;
-        let (mut position_m, mut velocity_mps) = (Vec::new(), Vec::new());
-        let mut state = *entry;
-        let mut cmd = nalgebra::Vector4::zeros();
-        for step in 0..=steps {
-            if step % every == 0 {
-                position_m.push(state.position_m);
-                velocity_mps.push(state.velocity_mps);
-                cmd = allocate(&quad.vehicle, &flyer.wrench(step as f64 * dt_s, &state));
-            }
-            state = quad.step(&state, &cmd, &Environment::default(), dt_s);
-        }
-        Self {
-            sample_s: dt_s * every as f64,
-            position_m,
-            velocity_mps,
-        }
-    }
-
     /// Position and velocity at `tau_s` into the primitive (linear between
     /// samples, held past the last).
     pub fn at(&self, tau_s: f64) -> (Vector3<f64>, Vector3<f64>) {

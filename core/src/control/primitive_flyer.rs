@@ -13,7 +13,7 @@
 use super::attitude::{attitude_torque, AttitudeGains};
 use super::geometric::GeometricGains;
 use super::primitive_feedback::{correct, FeedbackGains, PrimitiveReference};
-use crate::dynamics::{Quadrotor, State, Wrench};
+use crate::dynamics::{allocate, Environment, Quadrotor, State, Wrench};
 use crate::primitive::Primitive;
 use crate::vehicle::{Vehicle, STANDARD_GRAVITY_MPS2};
 use nalgebra::{Rotation3, Vector3};
@@ -68,9 +68,35 @@ impl PrimitiveFlyer {
     /// `entry` on `quad` (the nominal airframe) in still air, sampled at the
     /// control rate (`dt_s` × `every`).
     pub fn with_feedback(mut self, quad: &Quadrotor, entry: &State, dt_s: f64, every: usize) -> Self {
-        let reference = PrimitiveReference::nominal(quad, &self, entry, dt_s, every);
+        let reference = self.nominal_reference(quad, entry, dt_s, every);
         self.feedback = Some((FeedbackGains::for_vehicle(&quad.vehicle), reference));
         self
+    }
+
+    /// Fly this primitive open loop from `entry` on `quad` (physics step
+    /// `dt_s`, control every `every` steps) and keep the state at each
+    /// control update: the path the feedback tracks.
+    fn nominal_reference(&self, quad: &Quadrotor, entry: &State, dt_s: f64, every: usize) -> PrimitiveReference {
+        let mut flyer = self.clone();
+        flyer.feedback = None;
+        let every = every.max(1);
+        let steps = (flyer.duration_s() / dt_s).round().max(1.0) as usize;
+        let (mut position_m, mut velocity_mps) = (Vec::new(), Vec::new());
+        let mut state = *entry;
+        let mut cmd = nalgebra::Vector4::zeros();
+        for step in 0..=steps {
+            if step % every == 0 {
+                position_m.push(state.position_m);
+                velocity_mps.push(state.velocity_mps);
+                cmd = allocate(&quad.vehicle, &flyer.wrench(step as f64 * dt_s, &state));
+            }
+            state = quad.step(&state, &cmd, &Environment::default(), dt_s);
+        }
+        PrimitiveReference {
+            sample_s: dt_s * every as f64,
+            position_m,
+            velocity_mps,
+        }
     }
 
     /// The path the feedback tracks, when it is on.
