@@ -66,7 +66,7 @@ echo "== open loop, 5,000/s for 30 s: $(bench --rate 5000 --duration 30)"
 curl -fsS "http://$HTTP/v1/jobs" -H 'Content-Type: application/json' -d '{"spec": {"catalog": "standard"}}' >/dev/null
 sleep 2
 echo "== open loop, 5,000/s for 30 s, a training job running: $(bench --rate 5000 --duration 30)"
-echo "   job: $(curl -fsS "http://$HTTP/v1/jobs" | python3 -c 'import json,sys; j=json.load(sys.stdin)["items"][0]; print(j.get("state"), j.get("progress"))' || echo unknown)"
+echo "   job: $(curl -fsS "http://$HTTP/v1/jobs" | python3 -c 'import json,sys; j=json.load(sys.stdin)["jobs"][0]; print(j.get("state"), j.get("progress"))' || echo unknown)"
 "$CLI" library synth --maneuvers 32 --distribution "$DISTRIBUTION" --seed 1 --out "$WORK/small.json" >/dev/null
 start fresh
 "$CLI" library import --server "http://$GRPC" "$WORK/small.json" >/dev/null

@@ -1,8 +1,10 @@
 //! Training workers: a bounded number of async tasks that claim jobs from
-//! the store's queue and run `core::learning` for them on blocking threads
-//! (never on the async runtime), one maneuver at a time, each result written
-//! with the job's progress in one transaction.
+//! the store's queue and run `core::learning` for them on threads of their
+//! own at a lower priority (never on the async runtime, nor on the blocking
+//! pool lookups use), one maneuver at a time, each result written with the
+//! job's progress in one transaction.
 
+mod low_priority;
 mod set;
 mod worker;
 

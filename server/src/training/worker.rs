@@ -1,5 +1,6 @@
 //! The worker loop: claim, hold the lease, learn item by item, finish.
 
+use super::low_priority;
 use super::set::{first_pass, later_pass, learning_config};
 use crate::app::App;
 use crate::model::{JobRecord, JobState};
@@ -13,6 +14,9 @@ use swoop_core::learning::{learn_maneuver_until, maneuver_seed, pass_seed};
 use swoop_core::library::Library;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
+
+/// A maneuver learning on its training thread.
+type LearningThread = tokio::sync::oneshot::Receiver<Result<Option<swoop_core::library::LearnedManeuver>, String>>;
 
 /// How often a worker looks for a cancel while a maneuver learns.
 const STOP_POLL: Duration = Duration::from_millis(250);
@@ -213,8 +217,7 @@ impl Worker {
             let todo: Vec<usize> = (0..items.len())
                 .filter(|i| !done.contains(&(offset + *i as u32)))
                 .collect();
-            let mut running: VecDeque<(u32, JoinHandle<Option<swoop_core::library::LearnedManeuver>>)> =
-                VecDeque::new();
+            let mut running: VecDeque<(u32, LearningThread)> = VecDeque::new();
             // Set when the job stops: maneuvers still learning give up at
             // their next episode instead of running to the end for nothing.
             let abandon = Arc::new(AtomicBool::new(false));
@@ -228,7 +231,7 @@ impl Worker {
                     let (q, m, l, c) = (Arc::clone(&quad), maneuver.clone(), label.clone(), Arc::clone(&config));
                     let seed = maneuver_seed(run_seed, i);
                     let stop = Arc::clone(&abandon);
-                    let handle = tokio::task::spawn_blocking(move || learn_maneuver_until(&q, &m, &l, &c, seed, &stop));
+                    let handle = low_priority::spawn(move || learn_maneuver_until(&q, &m, &l, &c, seed, &stop))?;
                     running.push_back((offset + i as u32, handle));
                 }
                 let Some((item, handle)) = running.pop_front() else {
@@ -244,7 +247,7 @@ impl Worker {
                         return Ok(stop);
                     }
                     tokio::select! {
-                        done = &mut handle => break done.map_err(|e| format!("learning task failed: {e}"))?,
+                        done = &mut handle => break low_priority::answer(done)?,
                         _ = tokio::time::sleep(STOP_POLL) => {}
                     }
                 };
@@ -291,9 +294,8 @@ impl Worker {
     }
 }
 
-/// Run CPU work on the blocking pool; a panic inside becomes the job's error.
+/// Run CPU work on a training thread (`low_priority`); a panic inside
+/// becomes the job's error.
 async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, String> {
-    tokio::task::spawn_blocking(f)
-        .await
-        .map_err(|e| format!("learning task failed: {e}"))
+    low_priority::join(low_priority::spawn(f)?).await
 }

@@ -1,0 +1,91 @@
+//! Training's CPU work on threads of its own, at a lower priority than the
+//! runtime's and the blocking pool's (nice 10 on Linux), so lookups keep the
+//! CPU while a job learns: on a 2-core server a job at the same priority
+//! doubled the lookups' queueing. An unprivileged thread cannot raise its
+//! priority again, so this work never runs on a pool thread lookups share.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use tokio::sync::oneshot;
+
+/// How much lower training runs than the server's other threads.
+pub const TRAINING_NICENESS: i32 = 10;
+
+/// Run `f` on a new thread at [`TRAINING_NICENESS`]; the receiver gets its
+/// result, or the panic's message as the error. Dropping the receiver does
+/// not stop `f` (learning stops through its own flag).
+pub fn spawn<T: Send + 'static>(
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<oneshot::Receiver<Result<T, String>>, String> {
+    let (tx, rx) = oneshot::channel();
+    std::thread::Builder::new()
+        .name("swoop-training".into())
+        .spawn(move || {
+            lower_priority();
+            let result = catch_unwind(AssertUnwindSafe(f)).map_err(|panic| {
+                panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "a panic without a message".into())
+            });
+            // The job may have stopped and dropped the receiver: nothing to tell.
+            let _ = tx.send(result);
+        })
+        .map_err(|e| format!("cannot start a training thread: {e}"))?;
+    Ok(rx)
+}
+
+/// Await a [`spawn`]ed result as the job's error type.
+pub async fn join<T>(rx: oneshot::Receiver<Result<T, String>>) -> Result<T, String> {
+    answer(rx.await)
+}
+
+/// What a [`spawn`]ed receiver gave, as the job's error type.
+pub fn answer<T>(received: Result<Result<T, String>, oneshot::error::RecvError>) -> Result<T, String> {
+    match received {
+        Ok(Ok(value)) => Ok(value),
+        Ok(Err(panic)) => Err(format!("learning task failed: {panic}")),
+        Err(_) => Err("learning task failed: its thread ended without an answer".into()),
+    }
+}
+
+#[cfg(target_os = "linux")]
+fn lower_priority() {
+    // SAFETY: nice(2) takes an integer and touches no memory of ours. On
+    // Linux it applies to the calling thread only. A failure (a limit on
+    // niceness) leaves the thread at the server's priority, which is only slower.
+    unsafe {
+        libc::nice(TRAINING_NICENESS);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn lower_priority() {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn niceness_of_this_thread() -> i32 {
+        // SAFETY: getpriority reads the calling thread's nice value (who = 0).
+        unsafe { libc::getpriority(libc::PRIO_PROCESS, 0) }
+    }
+
+    #[tokio::test]
+    async fn work_runs_at_the_lower_priority_and_the_caller_keeps_its_own() {
+        let before = niceness_of_this_thread();
+        let rx = spawn(niceness_of_this_thread).unwrap();
+        let inside = join(rx).await.unwrap();
+        if cfg!(target_os = "linux") {
+            assert_eq!(inside, (before + TRAINING_NICENESS).min(19));
+        }
+        assert_eq!(niceness_of_this_thread(), before);
+    }
+
+    #[tokio::test]
+    async fn a_panic_becomes_the_error() {
+        let rx = spawn(|| -> u32 { panic!("boom") }).unwrap();
+        let err = join(rx).await.unwrap_err();
+        assert!(err.contains("boom"), "{err}");
+    }
+}
