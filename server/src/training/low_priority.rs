@@ -1,8 +1,9 @@
 //! Training's CPU work on threads of its own, at a lower priority than the
 //! runtime's and the blocking pool's (nice 10 on Linux), so lookups keep the
-//! CPU while a job learns: on a 2-core server a job at the same priority
-//! doubled the lookups' queueing. An unprivileged thread cannot raise its
-//! priority again, so this work never runs on a pool thread lookups share.
+//! CPU while a job learns (at the same priority a job took a core from them:
+//! open-loop lookup p99 10.8 → 140 ms on 2 cores, BENCHMARKS.md). An
+//! unprivileged thread cannot raise its priority again, so this work never
+//! runs on a pool thread lookups share.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use tokio::sync::oneshot;
