@@ -12,6 +12,7 @@ mod import;
 mod index_load;
 mod jobs;
 mod maneuvers;
+mod raw;
 mod rows;
 pub mod time;
 
@@ -32,6 +33,9 @@ pub enum StoreError {
     Database(sqlx::Error),
     #[error("database migration failed: {0}")]
     Migration(sqlx::migrate::MigrateError),
+    /// From SQLite's C API directly (`raw`), with its message and code.
+    #[error("database error: {0}")]
+    Sqlite(String),
     #[error("stored data is corrupt: {0}")]
     Corrupt(String),
     #[error("invalid database URL `{url}`: {message}")]

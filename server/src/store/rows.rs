@@ -30,6 +30,15 @@ pub fn shape_from_text(text: &str) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]> 
     Ok(shape)
 }
 
+/// [`shape_from_text`] on a column's bytes, without the intermediate list.
+pub fn shape_from_bytes(text: &[u8]) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]> {
+    match serde_json::from_slice::<[[f64; 3]; SHAPE_POINTS]>(text) {
+        Ok(flat) => Ok(flat.map(|p| Vector3::new(p[0], p[1], p[2]))),
+        // The slow path's message says what is wrong.
+        Err(_) => shape_from_text(&String::from_utf8_lossy(text)),
+    }
+}
+
 pub fn profile_to_text(p: &Profile) -> String {
     serde_json::to_string(&p.0).expect("finite numbers serialise")
 }

@@ -166,3 +166,69 @@ async fn batched_imports_and_paged_exports_keep_every_row_in_order() {
     assert_eq!((again.stored.len(), again.duplicates.len()), (0, 700));
     assert_eq!(again.ids, ids);
 }
+
+#[tokio::test]
+async fn the_index_load_reads_every_action_in_ordinal_order_and_names_a_corrupt_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&url(&dir)).await.unwrap();
+    store.import(&library(3, 1.0), false).await.unwrap();
+    let loaded = store.load_for_index().await.unwrap();
+    let speeds: Vec<f64> = loaded.iter().map(|m| m.state.entry_speed_mps).collect();
+    assert_eq!(speeds, [1.0, 2.0, 3.0]);
+    assert!(loaded.windows(2).all(|w| w[0].id < w[1].id));
+    for m in &loaded {
+        let qs: Vec<f64> = m.actions.iter().map(|a| a.q).collect();
+        assert_eq!(qs, [0.8, -2.5], "maneuver {}", m.id);
+        assert_eq!(m.state.shape_m[4].z, 0.1);
+        assert_eq!(m.nominal_duration_s, 1.1);
+    }
+    // An action given to the first maneuver after the others were written
+    // (table order is then not ordinal order), and one with a lower ordinal
+    // written last: the load still gives each maneuver's actions by ordinal.
+    let first = loaded[0].id;
+    for (ordinal, q) in [(5, 0.25), (-1, 0.5)] {
+        sqlx::query(
+            "INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits) \
+             VALUES (?, ?, 0.5, '[0.0, 0.1]', '[0.0, 0.1]', '[0.0, 0.1]', ?, 1)",
+        )
+        .bind(first)
+        .bind(ordinal)
+        .bind(q)
+        .execute(&store.write)
+        .await
+        .unwrap();
+    }
+    let again = store.load_for_index().await.unwrap();
+    let qs: Vec<f64> = again[0].actions.iter().map(|a| a.q).collect();
+    assert_eq!(qs, [0.5, 0.8, -2.5, 0.25]);
+    assert_eq!(again[1..].iter().map(|m| m.actions.len()).collect::<Vec<_>>(), [2, 2]);
+
+    for (corrupt, named) in [
+        (
+            "UPDATE maneuvers SET entry_speed_mps = 'fast' WHERE id = ?",
+            "maneuvers.entry_speed_mps",
+        ),
+        (
+            "UPDATE maneuvers SET shape_m = '[[0, 0, 0]]' WHERE id = ?",
+            "maneuver shape has 1 points",
+        ),
+        ("UPDATE primitives SET q = 'high' WHERE maneuver_id = ?", "primitives.q"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&url(&dir)).await.unwrap();
+        store.import(&library(2, 1.0), false).await.unwrap();
+        let id = store.load_for_index().await.unwrap()[1].id;
+        // Values of the wrong kind, as a file some other tool damaged holds them.
+        sqlx::query(corrupt)
+            .bind(id)
+            .execute(&store.write)
+            .await
+            .unwrap_or_else(|e| panic!("{corrupt}: {e}"));
+        // Again and again (more often than the pool has connections): the
+        // failed read ended its transaction, or the next BEGIN would fail.
+        for _ in 0..10 {
+            let error = store.load_for_index().await.expect_err(corrupt).to_string();
+            assert!(error.contains(named), "{corrupt}: {error}");
+        }
+    }
+}

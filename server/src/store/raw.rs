@@ -1,0 +1,200 @@
+//! Bulk reads straight through SQLite's C API, on a connection borrowed from
+//! the read pool and held locked for the whole read.
+//!
+//! Why: sqlx hands a query's rows over one at a time from its connection's
+//! worker thread — a channel message, a lock handover and allocations per
+//! row — which made loading the index from a million maneuvers (3.5 M rows)
+//! take 10–16 s, when SQLite steps through the same rows in under a second.
+//! Only reads go this way; every write stays on sqlx.
+//!
+//! Safety rests on sqlx's `LockedSqliteHandle`: while it lives, sqlx's worker
+//! makes no call on the handle, so this module is its only user. The handle
+//! is used from one thread at a time (the blocking thread that holds the
+//! lock), statements are finalized before the lock is given back, and every
+//! pointer the C API returns is read before the next call on its statement.
+
+use super::{StoreError, StoreResult};
+use libsqlite3_sys as ffi;
+use sqlx::pool::PoolConnection;
+use sqlx::Sqlite;
+use std::ffi::{c_int, CStr};
+use std::marker::PhantomData;
+use std::ptr::NonNull;
+
+/// Runs `read` on a connection of the pool, inside one read transaction
+/// (so every query sees the same snapshot), on a blocking thread: it may
+/// take seconds and must not hold a runtime worker. The connection and its
+/// lock move into that thread, so a caller that stops waiting leaves them
+/// with the read, never half-used.
+pub(crate) async fn read_in_snapshot<T: Send + 'static>(
+    mut conn: PoolConnection<Sqlite>,
+    read: impl FnOnce(&Connection<'_>) -> StoreResult<T> + Send + 'static,
+) -> StoreResult<T> {
+    let runtime = tokio::runtime::Handle::current();
+    let task = tokio::task::spawn_blocking(move || {
+        let mut locked = runtime.block_on(conn.lock_handle())?;
+        let db = Connection::of(&mut locked);
+        db.exec(c"BEGIN")?;
+        let out = read(&db);
+        // A failed read still ends its transaction; a failed COMMIT of a
+        // read-only transaction leaves nothing to keep.
+        let end = db.exec(if out.is_ok() { c"COMMIT" } else { c"ROLLBACK" });
+        drop(locked);
+        let out = out?;
+        end?;
+        Ok(out)
+    });
+    task.await
+        .map_err(|e| StoreError::Sqlite(format!("bulk read task failed: {e}")))?
+}
+
+/// An open database handle, valid while the sqlx lock it came from is held.
+pub(crate) struct Connection<'l> {
+    db: NonNull<ffi::sqlite3>,
+    _locked: PhantomData<&'l mut ()>,
+}
+
+impl<'l> Connection<'l> {
+    /// The handle of a locked connection, usable while the lock is borrowed.
+    fn of(locked: &'l mut sqlx::sqlite::LockedSqliteHandle<'_>) -> Self {
+        Connection {
+            db: locked.as_raw_handle(),
+            _locked: PhantomData,
+        }
+    }
+
+    /// Runs SQL that returns no rows.
+    fn exec(&self, sql: &CStr) -> StoreResult<()> {
+        // SAFETY: the handle is open and ours (module comment); the SQL is a
+        // NUL-terminated string; no callback, no error-message out-pointer.
+        let rc = unsafe {
+            ffi::sqlite3_exec(
+                self.db.as_ptr(),
+                sql.as_ptr(),
+                None,
+                std::ptr::null_mut(),
+                std::ptr::null_mut(),
+            )
+        };
+        self.check(rc, sql)
+    }
+
+    /// Prepares a query whose rows are read with [`Rows::next`].
+    pub fn query(&self, sql: &'static CStr) -> StoreResult<Rows<'_>> {
+        let mut stmt = std::ptr::null_mut();
+        // SAFETY: as in `exec`; `stmt` receives a statement we finalize on drop.
+        let rc =
+            unsafe { ffi::sqlite3_prepare_v2(self.db.as_ptr(), sql.as_ptr(), -1, &mut stmt, std::ptr::null_mut()) };
+        self.check(rc, sql)?;
+        let stmt = NonNull::new(stmt).ok_or_else(|| StoreError::Sqlite(format!("no statement in `{sql:?}`")))?;
+        Ok(Rows {
+            stmt,
+            connection: self,
+            sql,
+        })
+    }
+
+    fn check(&self, rc: c_int, sql: &CStr) -> StoreResult<()> {
+        if rc == ffi::SQLITE_OK || rc == ffi::SQLITE_ROW || rc == ffi::SQLITE_DONE {
+            return Ok(());
+        }
+        // SAFETY: the handle is open; the message is a NUL-terminated string
+        // owned by SQLite, copied before any further call.
+        let message = unsafe { CStr::from_ptr(ffi::sqlite3_errmsg(self.db.as_ptr())) };
+        Err(StoreError::Sqlite(format!(
+            "{} (code {rc}) in `{}`",
+            message.to_string_lossy(),
+            sql.to_string_lossy()
+        )))
+    }
+}
+
+/// A prepared query's rows, one at a time.
+pub(crate) struct Rows<'c> {
+    stmt: NonNull<ffi::sqlite3_stmt>,
+    connection: &'c Connection<'c>,
+    sql: &'static CStr,
+}
+
+impl Rows<'_> {
+    /// Steps to the next row: `Ok(None)` after the last.
+    pub fn next(&mut self) -> StoreResult<Option<Row<'_>>> {
+        // SAFETY: the statement is live until drop.
+        let rc = unsafe { ffi::sqlite3_step(self.stmt.as_ptr()) };
+        match rc {
+            ffi::SQLITE_ROW => Ok(Some(Row { rows: self })),
+            ffi::SQLITE_DONE => Ok(None),
+            rc => self.connection.check(rc, self.sql).map(|()| None),
+        }
+    }
+}
+
+impl Drop for Rows<'_> {
+    fn drop(&mut self) {
+        // SAFETY: finalized once, here; its result repeats the last step's error.
+        unsafe {
+            ffi::sqlite3_finalize(self.stmt.as_ptr());
+        }
+    }
+}
+
+/// The current row of [`Rows`]; columns by position, named for errors.
+pub(crate) struct Row<'r> {
+    rows: &'r Rows<'r>,
+}
+
+impl Row<'_> {
+    fn kind(&self, column: c_int) -> c_int {
+        // SAFETY: the statement stands on a row; an out-of-range column reads as NULL.
+        unsafe { ffi::sqlite3_column_type(self.rows.stmt.as_ptr(), column) }
+    }
+
+    fn wrong(&self, column: c_int, name: &str, wanted: &str) -> StoreError {
+        let found = match self.kind(column) {
+            ffi::SQLITE_INTEGER => "an integer",
+            ffi::SQLITE_FLOAT => "a real",
+            ffi::SQLITE_TEXT => "text",
+            ffi::SQLITE_BLOB => "a blob",
+            _ => "NULL",
+        };
+        StoreError::Corrupt(format!("column `{name}` holds {found}, not {wanted}"))
+    }
+
+    pub fn i64(&self, column: c_int, name: &str) -> StoreResult<i64> {
+        if self.kind(column) != ffi::SQLITE_INTEGER {
+            return Err(self.wrong(column, name, "an integer"));
+        }
+        // SAFETY: as in `kind`.
+        Ok(unsafe { ffi::sqlite3_column_int64(self.rows.stmt.as_ptr(), column) })
+    }
+
+    /// A number: reals as stored, integers converted (as sqlx reads them).
+    pub fn f64(&self, column: c_int, name: &str) -> StoreResult<f64> {
+        match self.kind(column) {
+            // SAFETY: as in `kind`.
+            ffi::SQLITE_FLOAT | ffi::SQLITE_INTEGER => {
+                Ok(unsafe { ffi::sqlite3_column_double(self.rows.stmt.as_ptr(), column) })
+            }
+            _ => Err(self.wrong(column, name, "a number")),
+        }
+    }
+
+    /// Text, as bytes (valid until the next step).
+    pub fn text(&self, column: c_int, name: &str) -> StoreResult<&[u8]> {
+        if self.kind(column) != ffi::SQLITE_TEXT {
+            return Err(self.wrong(column, name, "text"));
+        }
+        let stmt = self.rows.stmt.as_ptr();
+        // SAFETY: a TEXT column: `sqlite3_column_text` then `_bytes` (the
+        // order SQLite documents) give a buffer of that length, valid until
+        // the statement steps again, which the borrow of `rows` prevents.
+        unsafe {
+            let text = ffi::sqlite3_column_text(stmt, column);
+            let len = ffi::sqlite3_column_bytes(stmt, column);
+            if text.is_null() {
+                return Ok(&[]);
+            }
+            Ok(std::slice::from_raw_parts(text, len.max(0) as usize))
+        }
+    }
+}
