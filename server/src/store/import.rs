@@ -1,19 +1,16 @@
-//! A library import written in batches inside one transaction: multi-row
-//! INSERTs (hundreds of rows per statement) instead of a statement per row,
-//! so a million maneuvers land in seconds; all of it lands or none.
+//! A library import written in batches inside one transaction, row by row
+//! through prepared statements of SQLite's C API (`raw`: sqlx's per-value
+//! copies and multi-row statements' journals cost more than SQLite's own
+//! work); all of it lands or none.
 
+use super::raw::{with_locked, Connection};
 use super::rows::{profile_to_text, shape_to_text};
 use super::time::now_rfc3339;
-use super::{Store, StoreResult};
+use super::{Store, StoreError, StoreResult};
 use crate::index::IndexedManeuver;
 use sqlx::{AssertSqlSafe, Sqlite, Transaction};
 use swoop_core::library::LearnedManeuver;
 
-/// Maneuver rows per INSERT (7 parameters each).
-const MANEUVER_ROWS_PER_STATEMENT: usize = 256;
-/// Primitive rows per INSERT (8 parameters each); both stay far below
-/// SQLite's limit of 32,766 bound parameters per statement.
-const PRIMITIVE_ROWS_PER_STATEMENT: usize = 512;
 /// The write connection's page cache during an import (KiB), and after it
 /// (SQLite's default): a big transaction that spills a small cache writes
 /// and rereads the same index pages over and over.
@@ -96,7 +93,8 @@ pub struct BatchWritten {
 /// An import in progress: one write transaction, rolled back if dropped
 /// before [`ImportTx::commit`].
 pub struct ImportTx {
-    tx: Transaction<'static, Sqlite>,
+    /// Taken while a batch is written on a blocking thread; `None` after that failed hard.
+    tx: Option<Transaction<'static, Sqlite>>,
     /// The largest id held before the import (0: none); only maneuvers up
     /// to it can be duplicates, so a file's own repeats are stored.
     held_before: i64,
@@ -135,7 +133,7 @@ impl Store {
             }
         }
         Ok(ImportTx {
-            tx,
+            tx: Some(tx),
             held_before,
             created_at: now_rfc3339(),
             indexes_deferred: empty,
@@ -145,150 +143,26 @@ impl Store {
 
 impl ImportTx {
     /// Writes a batch's maneuvers, skipping those the library held before
-    /// the import (the same label and, exactly, the same state).
+    /// the import (the same label and, exactly, the same state). The rows
+    /// go in through SQLite's C API (`raw`) inside the import's
+    /// transaction, on a blocking thread.
     pub async fn write(&mut self, batch: ImportBatch) -> StoreResult<BatchWritten> {
-        let mut out = BatchWritten {
-            stored: Vec::with_capacity(batch.len()),
-            ids: Vec::with_capacity(batch.len()),
-            duplicates: Vec::new(),
-        };
-        // Per maneuver: Some(id it duplicates), or None (to be written).
-        let mut held = vec![None; batch.len()];
-        if self.held_before > 0 {
-            for (h, p) in held.iter_mut().zip(&batch.maneuvers) {
-                *h = sqlx::query_scalar(
-                    "SELECT id FROM maneuvers WHERE entry_speed_mps = ? AND shape_m = ? AND label = ? AND id <= ? \
-                     ORDER BY id LIMIT 1",
-                )
-                .bind(p.learned.state.entry_speed_mps)
-                .bind(&p.shape_text)
-                .bind(&p.learned.label)
-                .bind(self.held_before)
-                .fetch_optional(&mut *self.tx)
-                .await?;
-            }
-        }
-        let new: Vec<Prepared> = batch
-            .maneuvers
-            .into_iter()
-            .zip(&held)
-            .filter(|(_, h)| h.is_none())
-            .map(|(p, _)| p)
-            .collect();
-        let mut new_ids = Vec::with_capacity(new.len());
-        for rows in new.chunks(MANEUVER_ROWS_PER_STATEMENT) {
-            new_ids.extend(self.insert_maneuvers(rows).await?);
-        }
-        let written: Vec<(i64, &Prepared)> = new_ids.iter().copied().zip(&new).collect();
-        let primitive_ids = self.insert_primitives(&written).await?;
-        let mut next_primitive = primitive_ids.into_iter();
-        let mut next_new = new_ids.iter().zip(new);
-        for (at, h) in held.into_iter().enumerate() {
-            if let Some(id) = h {
-                out.ids.push(id);
-                out.duplicates.push(at);
-                continue;
-            }
-            let (&id, p) = next_new.next().expect("one id per maneuver written");
-            out.ids.push(id);
-            out.stored
-                .push(IndexedManeuver::from_learned(id, next_primitive.by_ref(), p.learned));
-        }
-        Ok(out)
-    }
-
-    /// The maneuvers' rows and their R*Tree entries; their ids in row order.
-    async fn insert_maneuvers(&mut self, rows: &[Prepared]) -> StoreResult<Vec<i64>> {
-        let sql = multi_row_insert(
-            "INSERT INTO maneuvers (label, entry_speed_mps, shape_m, nominal_duration_s, turn_angle_deg, \
-             altitude_change_m, created_at) VALUES ",
-            7,
-            rows.len(),
-            " RETURNING id",
-        );
-        let mut query = sqlx::query_scalar::<_, i64>(AssertSqlSafe(sql));
-        for p in rows {
-            query = query
-                .bind(&p.learned.label)
-                .bind(p.learned.state.entry_speed_mps)
-                .bind(&p.shape_text)
-                .bind(p.learned.nominal_duration_s)
-                .bind(p.turn_angle_deg)
-                .bind(p.altitude_change_m)
-                .bind(&self.created_at);
-        }
-        let mut ids = query.fetch_all(&mut *self.tx).await?;
-        // RETURNING gives the rows in no promised order; AUTOINCREMENT
-        // numbers them in the order of VALUES.
-        ids.sort_unstable();
-        let sql = multi_row_insert(
-            "INSERT INTO maneuver_space (id, min_speed_mps, max_speed_mps, min_angle_deg, max_angle_deg, \
-             min_climb_m, max_climb_m) VALUES ",
-            7,
-            rows.len(),
-            "",
-        );
-        let mut query = sqlx::query(AssertSqlSafe(sql));
-        for (id, p) in ids.iter().zip(rows) {
-            let u = p.learned.state.entry_speed_mps;
-            query = query
-                .bind(*id)
-                .bind(u)
-                .bind(u)
-                .bind(p.turn_angle_deg)
-                .bind(p.turn_angle_deg)
-                .bind(p.altitude_change_m)
-                .bind(p.altitude_change_m);
-        }
-        query.execute(&mut *self.tx).await?;
-        Ok(ids)
-    }
-
-    /// The actions of these maneuvers (by maneuver id); their ids in order
-    /// (maneuver by maneuver, actions by ordinal).
-    async fn insert_primitives(&mut self, maneuvers: &[(i64, &Prepared)]) -> StoreResult<Vec<i64>> {
-        let rows: Vec<(i64, usize, &Prepared)> = maneuvers
-            .iter()
-            .flat_map(|&(id, p)| (0..p.learned.actions.len()).map(move |j| (id, j, p)))
-            .collect();
-        let mut ids = Vec::with_capacity(rows.len());
-        for chunk in rows.chunks(PRIMITIVE_ROWS_PER_STATEMENT) {
-            let sql = multi_row_insert(
-                "INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, \
-                 q, visits) VALUES ",
-                8,
-                chunk.len(),
-                " RETURNING id",
-            );
-            let mut query = sqlx::query_scalar::<_, i64>(AssertSqlSafe(sql));
-            for &(id, j, p) in chunk {
-                let a = &p.learned.actions[j];
-                let [roll, pitch, yaw] = &p.profiles[j];
-                query = query
-                    .bind(id)
-                    .bind(j as i64)
-                    .bind(a.primitive.duration_s)
-                    .bind(roll)
-                    .bind(pitch)
-                    .bind(yaw)
-                    .bind(a.q)
-                    .bind(a.visits as i64);
-            }
-            let mut chunk_ids = query.fetch_all(&mut *self.tx).await?;
-            chunk_ids.sort_unstable();
-            ids.extend(chunk_ids);
-        }
-        Ok(ids)
+        let tx = self.tx.take().ok_or_else(lost)?;
+        let (held_before, created_at) = (self.held_before, self.created_at.clone());
+        let (tx, written) = with_locked(tx, move |db| write_batch(db, batch, held_before, &created_at)).await;
+        self.tx = Some(tx);
+        written
     }
 
     /// Makes every batch written so far the library's, at once.
-    pub async fn commit(mut self) -> StoreResult<()> {
+    pub async fn commit(self) -> StoreResult<()> {
+        let mut tx = self.tx.ok_or_else(lost)?;
         if self.indexes_deferred {
             for (_, create) in DEFERRED_INDEXES {
-                sqlx::query(AssertSqlSafe(*create)).execute(&mut *self.tx).await?;
+                sqlx::query(AssertSqlSafe(*create)).execute(&mut *tx).await?;
             }
         }
-        self.tx.commit().await?;
+        tx.commit().await?;
         Ok(())
     }
 }
@@ -305,17 +179,87 @@ impl Store {
     }
 }
 
-/// `head (?, …), (?, …) … tail` with `rows` groups of `columns` parameters.
-fn multi_row_insert(head: &str, columns: usize, rows: usize, tail: &str) -> String {
-    let group = format!("({})", vec!["?"; columns].join(", "));
-    let mut sql = String::with_capacity(head.len() + rows * (group.len() + 2) + tail.len());
-    sql.push_str(head);
-    for i in 0..rows {
-        if i > 0 {
-            sql.push_str(", ");
+fn lost() -> StoreError {
+    StoreError::Sqlite("the import's transaction ended with an earlier failure".into())
+}
+
+/// One batch's rows, one prepared statement per table (no statement
+/// journal, no values copied twice), ids from SQLite's last rowid.
+fn write_batch(
+    db: &Connection<'_>,
+    batch: ImportBatch,
+    held_before: i64,
+    created_at: &str,
+) -> StoreResult<BatchWritten> {
+    let mut out = BatchWritten {
+        stored: Vec::with_capacity(batch.len()),
+        ids: Vec::with_capacity(batch.len()),
+        duplicates: Vec::new(),
+    };
+    let mut held = match held_before {
+        0 => None,
+        _ => Some(db.query(
+            c"SELECT id FROM maneuvers WHERE entry_speed_mps = ?1 AND shape_m = ?2 AND label = ?3 AND id <= ?4 \
+              ORDER BY id LIMIT 1",
+        )?),
+    };
+    let mut maneuver = db.query(
+        c"INSERT INTO maneuvers (label, entry_speed_mps, shape_m, nominal_duration_s, turn_angle_deg, \
+          altitude_change_m, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+    )?;
+    let mut space = db.query(
+        c"INSERT INTO maneuver_space (id, min_speed_mps, max_speed_mps, min_angle_deg, max_angle_deg, \
+          min_climb_m, max_climb_m) VALUES (?1, ?2, ?2, ?3, ?3, ?4, ?4)",
+    )?;
+    let mut primitive = db.query(
+        c"INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits) \
+          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+    )?;
+    for (at, p) in batch.maneuvers.into_iter().enumerate() {
+        let u = p.learned.state.entry_speed_mps;
+        if let Some(held) = held.as_mut() {
+            held.bind_f64(1, u)?;
+            held.bind_text(2, &p.shape_text)?;
+            held.bind_text(3, &p.learned.label)?;
+            held.bind_i64(4, held_before)?;
+            let duplicate = held.next()?.map(|row| row.i64(0, "maneuvers.id")).transpose()?;
+            held.reset()?;
+            if let Some(id) = duplicate {
+                out.ids.push(id);
+                out.duplicates.push(at);
+                continue;
+            }
         }
-        sql.push_str(&group);
+        maneuver.bind_text(1, &p.learned.label)?;
+        maneuver.bind_f64(2, u)?;
+        maneuver.bind_text(3, &p.shape_text)?;
+        maneuver.bind_f64(4, p.learned.nominal_duration_s)?;
+        maneuver.bind_f64(5, p.turn_angle_deg)?;
+        maneuver.bind_f64(6, p.altitude_change_m)?;
+        maneuver.bind_text(7, created_at)?;
+        maneuver.execute()?;
+        let id = db.last_insert_rowid();
+        space.bind_i64(1, id)?;
+        space.bind_f64(2, u)?;
+        space.bind_f64(3, p.turn_angle_deg)?;
+        space.bind_f64(4, p.altitude_change_m)?;
+        space.execute()?;
+        let mut primitive_ids = Vec::with_capacity(p.learned.actions.len());
+        for (j, (a, [roll, pitch, yaw])) in p.learned.actions.iter().zip(&p.profiles).enumerate() {
+            primitive.bind_i64(1, id)?;
+            primitive.bind_i64(2, j as i64)?;
+            primitive.bind_f64(3, a.primitive.duration_s)?;
+            primitive.bind_text(4, roll)?;
+            primitive.bind_text(5, pitch)?;
+            primitive.bind_text(6, yaw)?;
+            primitive.bind_f64(7, a.q)?;
+            primitive.bind_i64(8, a.visits as i64)?;
+            primitive.execute()?;
+            primitive_ids.push(db.last_insert_rowid());
+        }
+        out.ids.push(id);
+        out.stored
+            .push(IndexedManeuver::from_learned(id, primitive_ids.into_iter(), p.learned));
     }
-    sql.push_str(tail);
-    sql
+    Ok(out)
 }

@@ -1,11 +1,11 @@
-//! Bulk reads straight through SQLite's C API, on a connection borrowed from
-//! the read pool and held locked for the whole read.
+//! Bulk work straight through SQLite's C API, on a pooled connection held
+//! locked for the whole of it: the index load at start and an import's rows.
 //!
-//! Why: sqlx hands a query's rows over one at a time from its connection's
-//! worker thread — a channel message, a lock handover and allocations per
-//! row — which made loading the index from a million maneuvers (3.5 M rows)
-//! take 10–16 s, when SQLite steps through the same rows in under a second.
-//! Only reads go this way; every write stays on sqlx.
+//! Why: sqlx hands rows over one at a time from its connection's worker
+//! thread — a channel message, a lock handover and allocations per row, and
+//! for writes a copy of every bound value — which made loading the index
+//! from a million maneuvers (3.5 M rows) take 10–16 s, when SQLite steps
+//! through the same rows in under a second. Everything else stays on sqlx.
 //!
 //! Safety rests on sqlx's `LockedSqliteHandle`: while it lives, sqlx's worker
 //! makes no call on the handle, so this module is its only user. The handle
@@ -27,25 +27,49 @@ use std::ptr::NonNull;
 /// lock move into that thread, so a caller that stops waiting leaves them
 /// with the read, never half-used.
 pub(crate) async fn read_in_snapshot<T: Send + 'static>(
-    mut conn: PoolConnection<Sqlite>,
+    conn: PoolConnection<Sqlite>,
     read: impl FnOnce(&Connection<'_>) -> StoreResult<T> + Send + 'static,
 ) -> StoreResult<T> {
-    let runtime = tokio::runtime::Handle::current();
-    let task = tokio::task::spawn_blocking(move || {
-        let mut locked = runtime.block_on(conn.lock_handle())?;
-        let db = Connection::of(&mut locked);
+    with_locked(conn, move |db| {
         db.exec(c"BEGIN")?;
-        let out = read(&db);
+        let out = read(db);
         // A failed read still ends its transaction; a failed COMMIT of a
         // read-only transaction leaves nothing to keep.
         let end = db.exec(if out.is_ok() { c"COMMIT" } else { c"ROLLBACK" });
-        drop(locked);
         let out = out?;
         end?;
         Ok(out)
+    })
+    .await
+    .1
+}
+
+/// Runs `work` on `conn`'s handle on a blocking thread and gives the
+/// connection back with its result: `conn` is anything that is a sqlx
+/// SQLite connection (a pooled one, an open transaction), so a caller can
+/// keep it across calls. Work done inside a sqlx transaction is part of it.
+pub(crate) async fn with_locked<C, T>(
+    mut conn: C,
+    work: impl FnOnce(&Connection<'_>) -> StoreResult<T> + Send + 'static,
+) -> (C, StoreResult<T>)
+where
+    C: std::ops::DerefMut<Target = sqlx::SqliteConnection> + Send + 'static,
+    T: Send + 'static,
+{
+    let runtime = tokio::runtime::Handle::current();
+    let task = tokio::task::spawn_blocking(move || {
+        let out = match runtime.block_on(conn.lock_handle()) {
+            Ok(mut locked) => work(&Connection::of(&mut locked)),
+            Err(e) => Err(e.into()),
+        };
+        (conn, out)
     });
-    task.await
-        .map_err(|e| StoreError::Sqlite(format!("bulk read task failed: {e}")))?
+    match task.await {
+        Ok(done) => done,
+        // The task panicked: the connection went with it, so nothing is
+        // left to give back; callers treat this as the end of their work.
+        Err(e) => std::panic::resume_unwind(e.into_panic()),
+    }
 }
 
 /// An open database handle, valid while the sqlx lock it came from is held.
@@ -79,7 +103,8 @@ impl<'l> Connection<'l> {
         self.check(rc, sql)
     }
 
-    /// Prepares a query whose rows are read with [`Rows::next`].
+    /// Prepares a statement: bind its parameters, then read its rows with
+    /// [`Rows::next`] (a write has none); [`Rows::reset`] runs it again.
     pub fn query(&self, sql: &'static CStr) -> StoreResult<Rows<'_>> {
         let mut stmt = std::ptr::null_mut();
         // SAFETY: as in `exec`; `stmt` receives a statement we finalize on drop.
@@ -92,6 +117,12 @@ impl<'l> Connection<'l> {
             connection: self,
             sql,
         })
+    }
+
+    /// The rowid of the last row this connection inserted.
+    pub fn last_insert_rowid(&self) -> i64 {
+        // SAFETY: the handle is open.
+        unsafe { ffi::sqlite3_last_insert_rowid(self.db.as_ptr()) }
     }
 
     fn check(&self, rc: c_int, sql: &CStr) -> StoreResult<()> {
@@ -117,6 +148,52 @@ pub(crate) struct Rows<'c> {
 }
 
 impl Rows<'_> {
+    /// Binds parameter `at` (1-based) to an integer.
+    pub fn bind_i64(&mut self, at: c_int, value: i64) -> StoreResult<()> {
+        // SAFETY: the statement is live and not stepping (binds follow a reset).
+        let rc = unsafe { ffi::sqlite3_bind_int64(self.stmt.as_ptr(), at, value) };
+        self.connection.check(rc, self.sql)
+    }
+
+    /// Binds parameter `at` (1-based) to a double, stored as given (8 bytes).
+    pub fn bind_f64(&mut self, at: c_int, value: f64) -> StoreResult<()> {
+        // SAFETY: as in `bind_i64`.
+        let rc = unsafe { ffi::sqlite3_bind_double(self.stmt.as_ptr(), at, value) };
+        self.connection.check(rc, self.sql)
+    }
+
+    /// Binds parameter `at` (1-based) to text, which SQLite copies.
+    pub fn bind_text(&mut self, at: c_int, value: &str) -> StoreResult<()> {
+        let len = c_int::try_from(value.len())
+            .map_err(|_| StoreError::Sqlite(format!("a text of {} bytes is too long to bind", value.len())))?;
+        // SAFETY: as in `bind_i64`; the pointer and length describe `value`,
+        // which SQLITE_TRANSIENT makes SQLite copy before this returns.
+        let rc = unsafe {
+            ffi::sqlite3_bind_text(
+                self.stmt.as_ptr(),
+                at,
+                value.as_ptr().cast(),
+                len,
+                ffi::SQLITE_TRANSIENT(),
+            )
+        };
+        self.connection.check(rc, self.sql)
+    }
+
+    /// Runs a statement that returns no rows to its end, then resets it
+    /// for the next binds.
+    pub fn execute(&mut self) -> StoreResult<()> {
+        while self.next()?.is_some() {}
+        self.reset()
+    }
+
+    /// Rewinds the statement so it can run again (its binds stay).
+    pub fn reset(&mut self) -> StoreResult<()> {
+        // SAFETY: the statement is live; no row of it is borrowed (`&mut self`).
+        let rc = unsafe { ffi::sqlite3_reset(self.stmt.as_ptr()) };
+        self.connection.check(rc, self.sql)
+    }
+
     /// Steps to the next row: `Ok(None)` after the last.
     pub fn next(&mut self) -> StoreResult<Option<Row<'_>>> {
         // SAFETY: the statement is live until drop.
