@@ -1,56 +1,25 @@
 //! The whole library read for an export in pages by id (keyset: `id > last
 //! ORDER BY id LIMIT n`) inside one read transaction, so an export is one
-//! consistent snapshot and never all in memory.
+//! consistent snapshot and never all in memory. Read through SQLite's C API
+//! (`raw`) on a blocking thread, which also decodes the rows: sqlx's per-row
+//! cost made this most of an export's time.
 
-use super::rows::{primitive_of, state_of};
+use super::raw::{read_in_snapshot, Connection, Row};
+use super::rows::{profile_from_bytes, shape_from_bytes};
 use super::{Store, StoreError, StoreResult};
-use sqlx::sqlite::SqliteRow;
-use sqlx::Row;
 use swoop_core::library::{ActionRecord, LearnedManeuver};
+use swoop_core::maneuver::ManeuverState;
+use swoop_core::primitive::Primitive;
 use tokio::sync::mpsc;
 
-/// One page of maneuvers with their primitives, as rows: decoding them is
-/// CPU work for the thread that writes the file, not the task that reads.
+/// One page of maneuvers in id order, their actions by ordinal.
 pub struct ExportPage {
-    maneuvers: Vec<SqliteRow>,
-    primitives: Vec<SqliteRow>,
+    maneuvers: Vec<LearnedManeuver>,
 }
 
 impl ExportPage {
-    /// The page's maneuvers in id order, actions by ordinal.
     pub fn decode(self) -> StoreResult<Vec<LearnedManeuver>> {
-        let mut out: Vec<(i64, LearnedManeuver)> = Vec::with_capacity(self.maneuvers.len());
-        for row in &self.maneuvers {
-            out.push((
-                row.try_get("id")?,
-                LearnedManeuver {
-                    label: row.try_get("label")?,
-                    state: state_of(row)?,
-                    nominal_duration_s: row.try_get("nominal_duration_s")?,
-                    actions: Vec::new(),
-                },
-            ));
-        }
-        // Both lists are sorted by maneuver id: merge.
-        let mut at = 0;
-        for row in &self.primitives {
-            let p = primitive_of(row)?;
-            while at < out.len() && out[at].0 < p.maneuver_id {
-                at += 1;
-            }
-            let Some((_, m)) = out.get_mut(at).filter(|(id, _)| *id == p.maneuver_id) else {
-                return Err(StoreError::Corrupt(format!(
-                    "primitive {} belongs to no maneuver ({})",
-                    p.id, p.maneuver_id
-                )));
-            };
-            m.actions.push(ActionRecord {
-                primitive: p.primitive,
-                q: p.q,
-                visits: p.visits,
-            });
-        }
-        Ok(out.into_iter().map(|(_, m)| m).collect())
+        Ok(self.maneuvers)
     }
 }
 
@@ -59,44 +28,101 @@ impl Store {
     /// from one snapshot; stops early (without error) when the receiver is
     /// dropped, and sends the error when a read fails.
     pub async fn export_pages(&self, page_maneuvers: u32, pages: mpsc::Sender<StoreResult<ExportPage>>) {
-        if let Err(e) = self.send_pages(page_maneuvers, &pages).await {
+        let conn = match self.read.acquire().await {
+            Ok(conn) => conn,
+            Err(e) => {
+                let _ = pages.send(Err(e.into())).await;
+                return;
+            }
+        };
+        let sender = pages.clone();
+        if let Err(e) = read_in_snapshot(conn, move |db| send_pages(db, page_maneuvers, &sender)).await {
             let _ = pages.send(Err(e)).await;
         }
     }
+}
 
-    async fn send_pages(&self, page_maneuvers: u32, pages: &mpsc::Sender<StoreResult<ExportPage>>) -> StoreResult<()> {
-        let mut snapshot = self.read.begin().await?;
-        let mut last_id = 0i64;
-        loop {
-            let maneuvers = sqlx::query(
-                "SELECT id, label, entry_speed_mps, shape_m, nominal_duration_s FROM maneuvers \
-                 WHERE id > ? ORDER BY id LIMIT ?",
-            )
-            .bind(last_id)
-            .bind(page_maneuvers as i64)
-            .fetch_all(&mut *snapshot)
-            .await?;
-            let (Some(first), Some(last)) = (maneuvers.first(), maneuvers.last()) else {
-                break;
-            };
-            let first_id: i64 = first.try_get("id")?;
-            last_id = last.try_get("id")?;
-            let primitives = sqlx::query(
-                "SELECT * FROM primitives WHERE maneuver_id >= ? AND maneuver_id <= ? ORDER BY maneuver_id, ordinal",
-            )
-            .bind(first_id)
-            .bind(last_id)
-            .fetch_all(&mut *snapshot)
-            .await?;
-            let full = maneuvers.len() as u32 == page_maneuvers;
-            if pages.send(Ok(ExportPage { maneuvers, primitives })).await.is_err() {
-                break;
-            }
-            if !full {
-                break;
-            }
+fn send_pages(
+    db: &Connection<'_>,
+    page_maneuvers: u32,
+    pages: &mpsc::Sender<StoreResult<ExportPage>>,
+) -> StoreResult<()> {
+    let mut maneuvers = db.query(
+        c"SELECT id, label, entry_speed_mps, shape_m, nominal_duration_s FROM maneuvers \
+          WHERE id > ?1 ORDER BY id LIMIT ?2",
+    )?;
+    let mut primitives = db.query(
+        c"SELECT maneuver_id, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits, id FROM primitives \
+          WHERE maneuver_id >= ?1 AND maneuver_id <= ?2 ORDER BY maneuver_id, ordinal",
+    )?;
+    let mut last_id = 0i64;
+    loop {
+        maneuvers.bind_i64(1, last_id)?;
+        maneuvers.bind_i64(2, i64::from(page_maneuvers))?;
+        let mut page: Vec<(i64, LearnedManeuver)> = Vec::with_capacity(page_maneuvers as usize);
+        while let Some(row) = maneuvers.next()? {
+            page.push(maneuver_of(&row)?);
         }
-        snapshot.commit().await?;
-        Ok(())
+        maneuvers.reset()?;
+        let (Some(&(first_id, _)), Some(&(last, _))) = (page.first(), page.last()) else {
+            break;
+        };
+        last_id = last;
+        primitives.bind_i64(1, first_id)?;
+        primitives.bind_i64(2, last_id)?;
+        // Both lists are sorted by maneuver id: merge.
+        let mut at = 0;
+        while let Some(row) = primitives.next()? {
+            let maneuver_id = row.i64(0, "primitives.maneuver_id")?;
+            while at < page.len() && page[at].0 < maneuver_id {
+                at += 1;
+            }
+            let Some((_, m)) = page.get_mut(at).filter(|(id, _)| *id == maneuver_id) else {
+                return Err(StoreError::Corrupt(format!(
+                    "primitive {} belongs to no maneuver ({maneuver_id})",
+                    row.i64(7, "primitives.id")?
+                )));
+            };
+            m.actions.push(action_of(&row)?);
+        }
+        primitives.reset()?;
+        let full = page.len() as u32 == page_maneuvers;
+        let page = ExportPage {
+            maneuvers: page.into_iter().map(|(_, m)| m).collect(),
+        };
+        if pages.blocking_send(Ok(page)).is_err() || !full {
+            break;
+        }
     }
+    Ok(())
+}
+
+fn maneuver_of(row: &Row<'_>) -> StoreResult<(i64, LearnedManeuver)> {
+    let label = std::str::from_utf8(row.text(1, "maneuvers.label")?)
+        .map_err(|e| StoreError::Corrupt(format!("column `maneuvers.label` is not UTF-8: {e}")))?;
+    Ok((
+        row.i64(0, "maneuvers.id")?,
+        LearnedManeuver {
+            label: label.to_owned(),
+            state: ManeuverState {
+                entry_speed_mps: row.f64(2, "maneuvers.entry_speed_mps")?,
+                shape_m: shape_from_bytes(row.text(3, "maneuvers.shape_m")?)?,
+            },
+            nominal_duration_s: row.f64(4, "maneuvers.nominal_duration_s")?,
+            actions: Vec::new(),
+        },
+    ))
+}
+
+fn action_of(row: &Row<'_>) -> StoreResult<ActionRecord> {
+    Ok(ActionRecord {
+        primitive: Primitive {
+            duration_s: row.f64(1, "primitives.duration_s")?,
+            roll_rad: profile_from_bytes(row.text(2, "primitives.roll_rad")?)?,
+            pitch_rad: profile_from_bytes(row.text(3, "primitives.pitch_rad")?)?,
+            yaw_rate_radps: profile_from_bytes(row.text(4, "primitives.yaw_rate_radps")?)?,
+        },
+        q: row.f64(5, "primitives.q")?,
+        visits: row.i64(6, "primitives.visits")? as u64,
+    })
 }

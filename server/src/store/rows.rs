@@ -44,9 +44,14 @@ pub fn profile_to_text(p: &Profile) -> String {
 }
 
 fn profile_from_text(text: &str) -> StoreResult<Profile> {
-    serde_json::from_str(text)
+    profile_from_bytes(text.as_bytes())
+}
+
+/// A profile from a column's bytes.
+pub fn profile_from_bytes(text: &[u8]) -> StoreResult<Profile> {
+    serde_json::from_slice(text)
         .map(Profile)
-        .map_err(|e| StoreError::Corrupt(format!("primitive profile `{text}`: {e}")))
+        .map_err(|e| StoreError::Corrupt(format!("primitive profile `{}`: {e}", String::from_utf8_lossy(text))))
 }
 
 pub fn state_of(row: &SqliteRow) -> StoreResult<ManeuverState> {
