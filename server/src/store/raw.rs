@@ -1,5 +1,6 @@
 //! Bulk work straight through SQLite's C API, on a pooled connection held
-//! locked for the whole of it: the index load at start and an import's rows.
+//! locked for the whole of it: the index load at start, an import's rows
+//! and an export's pages.
 //!
 //! Why: sqlx hands rows over one at a time from its connection's worker
 //! thread — a channel message, a lock handover and allocations per row, and
@@ -30,18 +31,23 @@ pub(crate) async fn read_in_snapshot<T: Send + 'static>(
     conn: PoolConnection<Sqlite>,
     read: impl FnOnce(&Connection<'_>) -> StoreResult<T> + Send + 'static,
 ) -> StoreResult<T> {
-    with_locked(conn, move |db| {
+    let (mut conn, done) = with_locked(conn, move |db| {
         db.exec(c"BEGIN")?;
         let out = read(db);
-        // A failed read still ends its transaction; a failed COMMIT of a
-        // read-only transaction leaves nothing to keep.
+        // A failed read still ends its transaction.
         let end = db.exec(if out.is_ok() { c"COMMIT" } else { c"ROLLBACK" });
-        let out = out?;
-        end?;
-        Ok(out)
+        Ok((out, end))
     })
-    .await
-    .1
+    .await;
+    // The lock or BEGIN failed: no transaction was opened.
+    let (out, end) = done?;
+    if end.is_err() {
+        // Still inside its transaction: it must not go back to the pool.
+        conn.close_on_drop();
+    }
+    let out = out?;
+    end?;
+    Ok(out)
 }
 
 /// Runs `work` on `conn`'s handle on a blocking thread and gives the
@@ -140,7 +146,7 @@ impl<'l> Connection<'l> {
     }
 }
 
-/// A prepared query's rows, one at a time.
+/// A prepared statement: its binds, and its rows one at a time.
 pub(crate) struct Rows<'c> {
     stmt: NonNull<ffi::sqlite3_stmt>,
     connection: &'c Connection<'c>,
