@@ -1,6 +1,6 @@
 //! The library file exported as a stream of chunks, byte for byte what
-//! [`App::export`] gives: the store's pages (one snapshot) go to a blocking
-//! thread that decodes them and writes the file through core's
+//! [`App::export`] gives: the store's decoded pages (one snapshot) go to a
+//! blocking thread that writes the file through core's
 //! `LibraryWriter` into chunks, a few of which are in memory at a time.
 
 use super::chunks::ChunkWriter;
@@ -62,7 +62,7 @@ fn write_file(
     let mut file = LibraryWriter::new(ChunkWriter::new(chunks, wrap, EXPORT_CHUNK_BYTES)).map_err(io)?;
     let mut primitives = 0u64;
     while let Some(page) = pages.blocking_recv() {
-        for m in page?.decode()? {
+        for m in page? {
             primitives += m.actions.len() as u64;
             file.push(&m).map_err(io)?;
         }

@@ -12,16 +12,8 @@ use swoop_core::maneuver::ManeuverState;
 use swoop_core::primitive::Primitive;
 use tokio::sync::mpsc;
 
-/// One page of maneuvers in id order, their actions by ordinal.
-pub struct ExportPage {
-    maneuvers: Vec<LearnedManeuver>,
-}
-
-impl ExportPage {
-    pub fn decode(self) -> StoreResult<Vec<LearnedManeuver>> {
-        Ok(self.maneuvers)
-    }
-}
+/// One page of maneuvers in id order, their actions by ordinal, decoded.
+pub type ExportPage = Vec<LearnedManeuver>;
 
 impl Store {
     /// Sends every maneuver, `page_maneuvers` at a time by id, into `pages`
@@ -87,9 +79,7 @@ fn send_pages(
         }
         primitives.reset()?;
         let full = page.len() as u32 == page_maneuvers;
-        let page = ExportPage {
-            maneuvers: page.into_iter().map(|(_, m)| m).collect(),
-        };
+        let page: ExportPage = page.into_iter().map(|(_, m)| m).collect();
         if pages.blocking_send(Ok(page)).is_err() || !full {
             break;
         }

@@ -155,7 +155,7 @@ async fn batched_imports_and_paged_exports_keep_every_row_in_order() {
     let mut exported = Vec::new();
     let mut pages = 0;
     while let Some(page) = pages_rx.recv().await {
-        exported.extend(page.unwrap().decode().unwrap());
+        exported.extend(page.unwrap());
         pages += 1;
     }
     assert_eq!(pages, 700usize.div_ceil(64));

@@ -54,7 +54,8 @@ pub fn answer<T>(received: Result<Result<T, String>, oneshot::error::RecvError>)
 fn lower_priority() {
     // SAFETY: nice(2) takes an integer and touches no memory of ours. On
     // Linux it applies to the calling thread only. A failure (a limit on
-    // niceness) leaves the thread at the server's priority, which is only slower.
+    // niceness) leaves the thread at the server's priority, as training ran
+    // before this module: lookups then share the CPU with it, nothing breaks.
     unsafe {
         libc::nice(TRAINING_NICENESS);
     }
