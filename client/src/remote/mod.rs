@@ -26,6 +26,17 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("cannot start the async runtime")
 }
 
+/// A runtime on the calling thread alone, for one sequence of calls made
+/// one after another (one vehicle's lookups): the call, the channel's tasks
+/// and the socket then share a thread, where on [`runtime`] each call hands
+/// over between threads and back (a wake-up each way).
+pub fn single_thread_runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")
+}
+
 /// The server to use for a command that can also work from a local file:
 /// `--server` if given, else `SWOOP_SERVER` when no local file was given
 /// (an explicit `--library FILE` beats the environment).

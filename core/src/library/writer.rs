@@ -3,11 +3,13 @@
 //! size can be written (synthesised, exported) without holding its text.
 
 use super::{LearnedManeuver, Library, FORMAT, VERSION};
+use serde::Serialize;
 use std::io::{self, Write};
 
 /// Writes `{"format", "version", "maneuvers": [...]}` as serde_json's pretty
-/// printer does: each maneuver pretty-printed on its own and indented by the
-/// array's depth (the printer's output does not depend on context otherwise).
+/// printer does: each maneuver printed straight into `out` by
+/// [`ElementFormatter`], the pretty printer started at the array's depth
+/// (its output does not depend on context otherwise).
 pub struct LibraryWriter<W: Write> {
     out: W,
     written: usize,
@@ -15,6 +17,85 @@ pub struct LibraryWriter<W: Write> {
 
 /// Indentation of the array's elements: two levels of two spaces.
 const ELEMENT_INDENT: &str = "    ";
+/// The array's elements' depth, in levels of [`INDENT`].
+const ELEMENT_DEPTH: usize = 2;
+const INDENT: &[u8] = b"  ";
+
+/// serde_json's `PrettyFormatter` (two spaces a level), started at a given
+/// depth, which that one cannot be: an element printed by it is the
+/// whole-file printer's text for that element, without printing it apart
+/// and indenting its lines afterwards (half an export's writing time).
+struct ElementFormatter {
+    depth: usize,
+    has_value: bool,
+}
+
+impl ElementFormatter {
+    fn newline_and_indent<W: ?Sized + Write>(&self, out: &mut W, first: bool) -> io::Result<()> {
+        out.write_all(if first { b"\n" } else { b",\n" })?;
+        self.indent(out)
+    }
+
+    fn indent<W: ?Sized + Write>(&self, out: &mut W) -> io::Result<()> {
+        for _ in 0..self.depth {
+            out.write_all(INDENT)?;
+        }
+        Ok(())
+    }
+
+    fn close<W: ?Sized + Write>(&mut self, out: &mut W, bracket: &[u8]) -> io::Result<()> {
+        self.depth -= 1;
+        if self.has_value {
+            out.write_all(b"\n")?;
+            self.indent(out)?;
+        }
+        out.write_all(bracket)
+    }
+}
+
+impl serde_json::ser::Formatter for ElementFormatter {
+    fn begin_array<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        out.write_all(b"[")
+    }
+
+    fn end_array<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
+        self.close(out, b"]")
+    }
+
+    fn begin_array_value<W: ?Sized + Write>(&mut self, out: &mut W, first: bool) -> io::Result<()> {
+        self.newline_and_indent(out, first)
+    }
+
+    fn end_array_value<W: ?Sized + Write>(&mut self, _out: &mut W) -> io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+
+    fn begin_object<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        out.write_all(b"{")
+    }
+
+    fn end_object<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
+        self.close(out, b"}")
+    }
+
+    fn begin_object_key<W: ?Sized + Write>(&mut self, out: &mut W, first: bool) -> io::Result<()> {
+        self.newline_and_indent(out, first)
+    }
+
+    fn begin_object_value<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
+        out.write_all(b": ")
+    }
+
+    fn end_object_value<W: ?Sized + Write>(&mut self, _out: &mut W) -> io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+}
 
 impl<W: Write> LibraryWriter<W> {
     /// Writes the file's head.
@@ -28,15 +109,14 @@ impl<W: Write> LibraryWriter<W> {
     }
 
     pub fn push(&mut self, m: &LearnedManeuver) -> io::Result<()> {
-        let text = serde_json::to_string_pretty(m).map_err(io::Error::other)?;
         self.out.write_all(if self.written == 0 { b"\n" } else { b",\n" })?;
-        for (i, line) in text.split('\n').enumerate() {
-            if i > 0 {
-                self.out.write_all(b"\n")?;
-            }
-            self.out.write_all(ELEMENT_INDENT.as_bytes())?;
-            self.out.write_all(line.as_bytes())?;
-        }
+        self.out.write_all(ELEMENT_INDENT.as_bytes())?;
+        let formatter = ElementFormatter {
+            depth: ELEMENT_DEPTH,
+            has_value: false,
+        };
+        m.serialize(&mut serde_json::Serializer::with_formatter(&mut self.out, formatter))
+            .map_err(io::Error::other)?;
         self.written += 1;
         Ok(())
     }
@@ -108,9 +188,12 @@ mod tests {
 
     #[test]
     fn streamed_files_are_byte_identical_to_to_json() {
-        for n in [0, 1, 3] {
+        for n in [0, 1, 2, 3] {
             let library = Library {
-                maneuvers: (0..n).map(|i| maneuver(&format!("m \"{i}\""), i)).collect(),
+                // Escapes (a newline, a tab, a quote) and non-ASCII in the
+                // labels, none or several actions: the printer's indentation
+                // must match the whole-file printer's everywhere.
+                maneuvers: (0..n).map(|i| maneuver(&format!("m \"{i}\"\n\tvirage é"), i)).collect(),
             };
             let streamed = String::from_utf8(library.write_json(Vec::new()).unwrap()).unwrap();
             assert_eq!(streamed, library.to_json(), "{n} maneuvers");

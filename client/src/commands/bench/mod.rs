@@ -110,7 +110,13 @@ fn run_lookup(args: &BenchLookupArgs) -> Result<()> {
             args.reach_eps,
         )?,
     };
-    let runtime = remote::runtime()?;
+    // One vehicle's lookups run as its control loop would, on one thread
+    // (the sequential p50 on this 2-core VM: 0.29 -> 0.20 ms, BENCHMARKS.md);
+    // the loads of many vehicles keep both workers.
+    let runtime = match load {
+        Load::Sequential { .. } => remote::single_thread_runtime()?,
+        Load::Open { .. } | Load::Closed { .. } => remote::runtime()?,
+    };
     runtime.block_on(async {
         let (remote, clients) = connect(&args.server, load.connections()).await?;
         let server = remote.url().to_string();
