@@ -8,7 +8,7 @@ use std::io::{self, Write};
 
 /// Writes `{"format", "version", "maneuvers": [...]}` as serde_json's pretty
 /// printer does: each maneuver printed straight into `out` by
-/// [`ElementFormatter`], the pretty printer started at the array's depth
+/// `ElementFormatter`, the pretty printer started at the array's depth
 /// (its output does not depend on context otherwise).
 pub struct LibraryWriter<W: Write> {
     out: W,
