@@ -17,6 +17,9 @@
 //! - The choice is a branch and bound on Q (`confident`, over per-node Q
 //!   bounds in `qbound`): ε-closeness is tested only where an action could
 //!   still win, so dense clusters of near states cost what sparse ones do.
+//! - Where the library is sparse a lookup starts with the nearest-state
+//!   search: a nearest state farther than ε_λ is the whole answer (`plan`
+//!   learns from the lookups whether that pays).
 //! - Pruning is exact: the distance of the curves' sample centroids is a
 //!   lower bound of eq (16) (`centroid`), for any sample count from the same
 //!   trees (`transfer`); survivors pass an allocation-free recomputation of
@@ -29,6 +32,7 @@ mod confident;
 mod decide;
 mod entry;
 mod kdtree;
+mod plan;
 mod qbound;
 mod query;
 mod sampled;

@@ -280,14 +280,23 @@ impl Segment {
     }
 
     /// Improves `best` with this segment's nearest regular entry by shape
-    /// distance (ties: smaller id), searching the tree best-first.
-    pub fn improve_nearest(&self, query: &Query, best: &mut Option<Found>) {
+    /// distance (ties: smaller id), searching the tree best-first; gives up,
+    /// returning false, at the first entry its bounds cannot prove farther
+    /// than `stop_within_m`.
+    pub fn improve_nearest(&self, query: &Query, best: &mut Option<Found>, stop_within_m: f64) -> bool {
         let prepared = self.prepare(query);
         let best_m = |best: &Option<Found>| best.map_or(f64::INFINITY, |b| b.distance.dlambda_m);
         let start_m = best_m(best);
+        let mut stopped = false;
         self.tree.best_first(&prepared.bound, start_m, |i| {
             let known = best_m(best);
-            if query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m > known {
+            let bound_m = query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m;
+            if bound_m <= stop_within_m {
+                // It may lie within: give up (no bound is below −∞, so the search ends).
+                stopped = true;
+                return f64::NEG_INFINITY;
+            }
+            if bound_m > known {
                 return known;
             }
             let found = Found {
@@ -299,5 +308,6 @@ impl Segment {
             }
             best_m(best)
         });
+        !stopped
     }
 }

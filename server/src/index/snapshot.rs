@@ -12,6 +12,7 @@ use super::centroid::is_regular;
 use super::confident::best_close;
 use super::decide::{choose, not_confident};
 use super::entry::Source;
+use super::plan::NearestFirst;
 use super::query::{Found, Query};
 use super::segment::Segment;
 use super::types::{IndexedManeuver, Lookup};
@@ -23,9 +24,18 @@ use swoop_core::maneuver::ManeuverState;
 /// A segment survives an insert only if it is more than this many times larger than the one after it.
 const MERGE_RATIO: usize = 2;
 
+/// What [`Snapshot::nearest_beyond`] found.
+enum Beyond {
+    /// The nearest entry, farther than the distance asked about.
+    Nearest(Found),
+    /// Some entry lies within it (or there is none): the nearest measured so far.
+    Within(Option<Found>),
+}
+
 #[derive(Clone, Default)]
 pub(crate) struct Snapshot {
     segments: Vec<Arc<Segment>>,
+    nearest_first: NearestFirst,
     maneuver_count: usize,
     primitive_count: usize,
     irregular_count: usize,
@@ -42,6 +52,7 @@ impl Snapshot {
 
     fn of_segments(segments: Vec<Arc<Segment>>) -> Snapshot {
         Snapshot {
+            nearest_first: NearestFirst::default(),
             maneuver_count: segments.iter().map(|s| s.len()).sum(),
             primitive_count: segments.iter().map(|s| s.primitive_count()).sum(),
             irregular_count: segments.iter().map(|s| s.irregular_count()).sum(),
@@ -85,6 +96,13 @@ impl Snapshot {
     /// repeats a stored id replaces that maneuver, which rebuilds the whole
     /// index once (the store never does this in normal operation).
     pub fn with_inserted(&self, batch: &[IndexedManeuver]) -> Snapshot {
+        let mut next = self.inserted(batch);
+        // Learned from this library's lookups: still true of it after an insert.
+        next.nearest_first = self.nearest_first.clone();
+        next
+    }
+
+    fn inserted(&self, batch: &[IndexedManeuver]) -> Snapshot {
         if batch.is_empty() {
             return self.clone();
         }
@@ -118,7 +136,26 @@ impl Snapshot {
         }
         let query = Query::new(state, closure);
         if self.irregular_count == 0 && self.segments.iter().all(|s| s.nan_q_count() == 0) {
+            // Where states are sparse the nearest one is usually farther than
+            // ε_λ, and then nothing is ε-close: the answer is that nearest
+            // state, without the search among close states. The nearest-state
+            // search gives up as soon as it meets a state within ε_λ; what it
+            // measured is kept as a head start. Whether to try is `plan`'s.
+            let mut head_start = None;
+            if !closure.epsilon_lambda_m.is_nan() && self.nearest_first.should_try() {
+                let beyond = self.nearest_beyond(&query, closure.epsilon_lambda_m);
+                self.nearest_first.record(matches!(beyond, Beyond::Nearest(_)));
+                match beyond {
+                    Beyond::Nearest(nearest) => return not_confident(Some(nearest)),
+                    Beyond::Within(seen) => head_start = seen,
+                }
+            }
             let (chosen, seen) = best_close(&self.segments, &query, alternatives + 1);
+            let seen = match (seen, head_start) {
+                (Some(s), Some(h)) if h.is_nearer_than(&Some(s)) => Some(h),
+                (None, h) => h,
+                (s, _) => s,
+            };
             let mut chosen = chosen.into_iter();
             return match chosen.next() {
                 Some(first) => {
@@ -148,6 +185,23 @@ impl Snapshot {
         choose(&close, closure, alternatives).unwrap_or_else(|| not_confident(self.nearest(&query)))
     }
 
+    /// The nearest regular entry by shape distance when it lies farther
+    /// than `within_m` (so no entry is within it); otherwise the search
+    /// stops at the first entry found within it (the fast path only: no
+    /// irregular entries).
+    fn nearest_beyond(&self, query: &Query, within_m: f64) -> Beyond {
+        let mut best = None;
+        for segment in &self.segments {
+            if !segment.improve_nearest(query, &mut best, within_m) {
+                return Beyond::Within(best);
+            }
+        }
+        match best {
+            Some(b) if b.distance.dlambda_m > within_m => Beyond::Nearest(b),
+            _ => Beyond::Within(best),
+        }
+    }
+
     /// The nearest entry by shape distance, first by id on ties, as core's
     /// scan finds it.
     fn nearest(&self, query: &Query) -> Option<Found> {
@@ -160,7 +214,7 @@ impl Snapshot {
     fn nearest_from(&self, query: &Query, start: Option<Found>) -> Option<Found> {
         let mut best = start;
         for segment in &self.segments {
-            segment.improve_nearest(query, &mut best);
+            segment.improve_nearest(query, &mut best, f64::NEG_INFINITY);
         }
         if self.irregular_count == 0 {
             return best;
