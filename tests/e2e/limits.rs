@@ -153,9 +153,27 @@ async fn idle_connections_cannot_lock_out_health_and_are_closed_when_idle() {
         }
     })
     .await;
-    let (status, _) = server.get_text("/healthz").await;
+    // The test client's own pooled connection was idle as long, and the
+    // server may have closed it just as it is reused: ask on new ones.
+    let fresh = reqwest::Client::builder()
+        .pool_max_idle_per_host(0)
+        .build()
+        .expect("an HTTP client");
+    let get = |path: &'static str| {
+        let (fresh, url) = (fresh.clone(), server.url(path));
+        async move {
+            let resp = fresh
+                .get(url)
+                .send()
+                .await
+                .unwrap_or_else(|e| panic!("GET {path}: {e}"));
+            let status = resp.status();
+            (status, resp.text().await.unwrap_or_else(|e| panic!("GET {path}: {e}")))
+        }
+    };
+    let (status, _) = get("/healthz").await;
     assert_eq!(status, StatusCode::OK);
-    let (_, metrics) = server.get_text("/metrics").await;
+    let (_, metrics) = get("/metrics").await;
     assert!(
         metrics.contains(r#"reason="connection_cap""#),
         "evictions are counted: {metrics}"
