@@ -15,8 +15,6 @@ pub struct LibraryWriter<W: Write> {
     written: usize,
 }
 
-/// Indentation of the array's elements: two levels of two spaces.
-const ELEMENT_INDENT: &str = "    ";
 /// The array's elements' depth, in levels of [`INDENT`].
 const ELEMENT_DEPTH: usize = 2;
 const INDENT: &[u8] = b"  ";
@@ -24,7 +22,7 @@ const INDENT: &[u8] = b"  ";
 /// serde_json's `PrettyFormatter` (two spaces a level), started at a given
 /// depth, which that one cannot be: an element printed by it is the
 /// whole-file printer's text for that element, without printing it apart
-/// and indenting its lines afterwards (half an export's writing time).
+/// and indenting its lines afterwards.
 struct ElementFormatter {
     depth: usize,
     has_value: bool,
@@ -43,6 +41,12 @@ impl ElementFormatter {
         Ok(())
     }
 
+    fn open<W: ?Sized + Write>(&mut self, out: &mut W, bracket: &[u8]) -> io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        out.write_all(bracket)
+    }
+
     fn close<W: ?Sized + Write>(&mut self, out: &mut W, bracket: &[u8]) -> io::Result<()> {
         self.depth -= 1;
         if self.has_value {
@@ -55,9 +59,7 @@ impl ElementFormatter {
 
 impl serde_json::ser::Formatter for ElementFormatter {
     fn begin_array<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
-        self.depth += 1;
-        self.has_value = false;
-        out.write_all(b"[")
+        self.open(out, b"[")
     }
 
     fn end_array<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
@@ -74,9 +76,7 @@ impl serde_json::ser::Formatter for ElementFormatter {
     }
 
     fn begin_object<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
-        self.depth += 1;
-        self.has_value = false;
-        out.write_all(b"{")
+        self.open(out, b"{")
     }
 
     fn end_object<W: ?Sized + Write>(&mut self, out: &mut W) -> io::Result<()> {
@@ -109,12 +109,11 @@ impl<W: Write> LibraryWriter<W> {
     }
 
     pub fn push(&mut self, m: &LearnedManeuver) -> io::Result<()> {
-        self.out.write_all(if self.written == 0 { b"\n" } else { b",\n" })?;
-        self.out.write_all(ELEMENT_INDENT.as_bytes())?;
         let formatter = ElementFormatter {
             depth: ELEMENT_DEPTH,
             has_value: false,
         };
+        formatter.newline_and_indent(&mut self.out, self.written == 0)?;
         m.serialize(&mut serde_json::Serializer::with_formatter(&mut self.out, formatter))
             .map_err(io::Error::other)?;
         self.written += 1;

@@ -84,5 +84,7 @@ mod tests {
             plan.record(k % 2 == 0);
             assert!(plan.score.load(Relaxed) <= ONE);
         }
+        let score = plan.score.load(Relaxed);
+        assert!((ONE / 4..=3 * ONE / 4).contains(&score), "{score}");
     }
 }

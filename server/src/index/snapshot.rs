@@ -28,7 +28,7 @@ const MERGE_RATIO: usize = 2;
 enum Beyond {
     /// The nearest entry, farther than the distance asked about.
     Nearest(Found),
-    /// Some entry lies within it (or there is none): the nearest measured so far.
+    /// Some entry may lie within it (or there is none): the nearest measured so far.
     Within(Option<Found>),
 }
 
@@ -139,8 +139,9 @@ impl Snapshot {
             // Where states are sparse the nearest one is usually farther than
             // ε_λ, and then nothing is ε-close: the answer is that nearest
             // state, without the search among close states. The nearest-state
-            // search gives up as soon as it meets a state within ε_λ; what it
-            // measured is kept as a head start. Whether to try is `plan`'s.
+            // search gives up at the first state its bounds cannot prove
+            // farther than ε_λ; what it measured is kept as a head start.
+            // Whether to try is `plan`'s.
             let mut head_start = None;
             if !closure.epsilon_lambda_m.is_nan() && self.nearest_first.should_try() {
                 let beyond = self.nearest_beyond(&query, closure.epsilon_lambda_m);
@@ -151,10 +152,9 @@ impl Snapshot {
                 }
             }
             let (chosen, seen) = best_close(&self.segments, &query, alternatives + 1);
-            let seen = match (seen, head_start) {
-                (Some(s), Some(h)) if h.is_nearer_than(&Some(s)) => Some(h),
-                (None, h) => h,
-                (s, _) => s,
+            let seen = match head_start {
+                Some(h) if h.is_nearer_than(&seen) => Some(h),
+                _ => seen,
             };
             let mut chosen = chosen.into_iter();
             return match chosen.next() {
@@ -187,8 +187,8 @@ impl Snapshot {
 
     /// The nearest regular entry by shape distance when it lies farther
     /// than `within_m` (so no entry is within it); otherwise the search
-    /// stops at the first entry found within it (the fast path only: no
-    /// irregular entries).
+    /// stops at the first entry the bounds cannot prove farther (the fast
+    /// path only: no irregular entries).
     fn nearest_beyond(&self, query: &Query, within_m: f64) -> Beyond {
         let mut best = None;
         for segment in &self.segments {

@@ -111,8 +111,8 @@ fn run_lookup(args: &BenchLookupArgs) -> Result<()> {
         )?,
     };
     // One vehicle's lookups run as its control loop would, on one thread
-    // (the sequential p50 on this 2-core VM: 0.29 -> 0.20 ms, BENCHMARKS.md);
-    // the loads of many vehicles keep both workers.
+    // (no hand-over between threads per call; BENCHMARKS.md); the loads of
+    // many vehicles keep both workers.
     let runtime = match load {
         Load::Sequential { .. } => remote::single_thread_runtime()?,
         Load::Open { .. } | Load::Closed { .. } => remote::runtime()?,
