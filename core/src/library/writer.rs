@@ -7,17 +7,23 @@ use serde::Serialize;
 use std::io::{self, Write};
 
 /// Writes `{"format", "version", "maneuvers": [...]}` as serde_json's pretty
-/// printer does: each maneuver printed straight into `out` by
-/// `ElementFormatter`, the pretty printer started at the array's depth
-/// (its output does not depend on context otherwise).
+/// printer does: each maneuver printed by `ElementFormatter`, the pretty
+/// printer started at the array's depth (its output does not depend on
+/// context otherwise), into a reused buffer that goes to `out` in one write
+/// (the printer's many small writes cost more through an `io::Write` that
+/// does any work per call).
 pub struct LibraryWriter<W: Write> {
     out: W,
     written: usize,
+    element: Vec<u8>,
 }
 
 /// The array's elements' depth, in levels of [`INDENT`].
 const ELEMENT_DEPTH: usize = 2;
 const INDENT: &[u8] = b"  ";
+/// A comma, a line break and the indentation of up to 31 levels: every
+/// line break of the printer is one slice of it.
+const BREAK: &[u8; 64] = b",\n                                                              ";
 
 /// serde_json's `PrettyFormatter` (two spaces a level), started at a given
 /// depth, which that one cannot be: an element printed by it is the
@@ -30,11 +36,17 @@ struct ElementFormatter {
 
 impl ElementFormatter {
     fn newline_and_indent<W: ?Sized + Write>(&self, out: &mut W, first: bool) -> io::Result<()> {
-        out.write_all(if first { b"\n" } else { b",\n" })?;
-        self.indent(out)
+        self.line_break(out, usize::from(first))
     }
 
-    fn indent<W: ?Sized + Write>(&self, out: &mut W) -> io::Result<()> {
+    /// `BREAK[from..]` cut at this depth's indentation: from 0 with the
+    /// comma, from 1 without.
+    fn line_break<W: ?Sized + Write>(&self, out: &mut W, from: usize) -> io::Result<()> {
+        let end = 2 + INDENT.len() * self.depth;
+        if end <= BREAK.len() {
+            return out.write_all(&BREAK[from..end]);
+        }
+        out.write_all(&BREAK[from..2])?;
         for _ in 0..self.depth {
             out.write_all(INDENT)?;
         }
@@ -50,8 +62,7 @@ impl ElementFormatter {
     fn close<W: ?Sized + Write>(&mut self, out: &mut W, bracket: &[u8]) -> io::Result<()> {
         self.depth -= 1;
         if self.has_value {
-            out.write_all(b"\n")?;
-            self.indent(out)?;
+            self.line_break(out, 1)?;
         }
         out.write_all(bracket)
     }
@@ -105,7 +116,11 @@ impl<W: Write> LibraryWriter<W> {
             "{{\n  \"format\": {},\n  \"version\": {VERSION},\n  \"maneuvers\": [",
             serde_json::to_string(FORMAT).expect("a string serialises")
         )?;
-        Ok(Self { out, written: 0 })
+        Ok(Self {
+            out,
+            written: 0,
+            element: Vec::new(),
+        })
     }
 
     pub fn push(&mut self, m: &LearnedManeuver) -> io::Result<()> {
@@ -113,9 +128,14 @@ impl<W: Write> LibraryWriter<W> {
             depth: ELEMENT_DEPTH,
             has_value: false,
         };
-        formatter.newline_and_indent(&mut self.out, self.written == 0)?;
-        m.serialize(&mut serde_json::Serializer::with_formatter(&mut self.out, formatter))
-            .map_err(io::Error::other)?;
+        self.element.clear();
+        formatter.newline_and_indent(&mut self.element, self.written == 0)?;
+        m.serialize(&mut serde_json::Serializer::with_formatter(
+            &mut self.element,
+            formatter,
+        ))
+        .map_err(io::Error::other)?;
+        self.out.write_all(&self.element)?;
         self.written += 1;
         Ok(())
     }
@@ -197,5 +217,26 @@ mod tests {
             let streamed = String::from_utf8(library.write_json(Vec::new()).unwrap()).unwrap();
             assert_eq!(streamed, library.to_json(), "{n} maneuvers");
         }
+    }
+
+    #[test]
+    fn the_printer_is_serde_jsons_at_any_depth() {
+        // Nested past what one slice of `BREAK` indents, and with objects.
+        let mut value = serde_json::json!([1.5, {"a": [], "b": {}}]);
+        for depth in 0..40 {
+            value = serde_json::json!([value, {"k": depth}]);
+        }
+        let mut printed = Vec::new();
+        let formatter = ElementFormatter {
+            depth: 0,
+            has_value: false,
+        };
+        value
+            .serialize(&mut serde_json::Serializer::with_formatter(&mut printed, formatter))
+            .unwrap();
+        assert_eq!(
+            String::from_utf8(printed).unwrap(),
+            serde_json::to_string_pretty(&value).unwrap()
+        );
     }
 }
