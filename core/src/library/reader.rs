@@ -7,10 +7,13 @@
 //! the whole file). One difference streaming cannot avoid: a maneuver found
 //! invalid is reported at once, before a malformed byte further on would be.
 
+mod prefetch;
+
 use super::{check_header, check_maneuver, LibraryError};
 use super::{ActionRecord, LearnedManeuver};
 use crate::maneuver::ManeuverState;
 use crate::primitive::Primitive;
+use prefetch::{Prefetch, Prefetched};
 use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Unexpected, Visitor};
 use serde::Deserialize;
 use std::fmt;
@@ -43,8 +46,9 @@ impl<E: fmt::Display> fmt::Display for ReadError<E> {
     }
 }
 
-/// Buffer between `input` and the parser (which reads byte by byte).
-const READ_BUFFER_BYTES: usize = 256 * 1024;
+/// Buffer between the input (maneuvers mostly replaced by placeholders:
+/// `prefetch`) and the parser, which reads byte by byte.
+const READ_BUFFER_BYTES: usize = 64 * 1024;
 
 /// Reads the library file from `input`, calling `each(position, maneuver)`
 /// for every maneuver in file order once it is parsed and valid; the count
@@ -65,7 +69,9 @@ where
         version: None,
         header_checked: false,
         stop: None,
+        prefetched: Prefetched::default(),
     };
+    let input = Prefetch::new(input, options.whole_float_integers, state.prefetched.clone());
     let mut de = serde_json::Deserializer::from_reader(io::BufReader::with_capacity(READ_BUFFER_BYTES, input));
     let parsed = de
         .deserialize_struct("LibraryFile", FIELDS, FileVisitor { state: &mut state })
@@ -94,6 +100,8 @@ struct State<'o, E, F> {
     header_checked: bool,
     /// Set when the read stops for a reason of ours, not the parser's.
     stop: Option<ReadError<E>>,
+    /// Maneuvers parsed ahead; each stands as a placeholder in the text.
+    prefetched: Prefetched,
 }
 
 impl<E, F: FnMut(usize, LearnedManeuver) -> Result<(), E>> State<'_, E, F> {
@@ -243,16 +251,39 @@ impl<'de, E, F: FnMut(usize, LearnedManeuver) -> Result<(), E>> Visitor<'de> for
 
     fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
         let state = self.state;
-        if state.options.whole_float_integers {
-            while let Some(m) = seq.next_element::<lenient::Maneuver>()? {
-                state.take(m.into())?;
-            }
-        } else {
-            while let Some(m) = seq.next_element::<LearnedManeuver>()? {
-                state.take(m)?;
+        loop {
+            let element = Element {
+                prefetched: &state.prefetched,
+                lenient: state.options.whole_float_integers,
+            };
+            match seq.next_element_seed(element)? {
+                Some(m) => state.take(m)?,
+                None => return Ok(()),
             }
         }
-        Ok(())
+    }
+}
+
+/// One element of the `maneuvers` array: a maneuver parsed ahead (its
+/// placeholder is read and dropped) or, past those, the element's own text.
+struct Element<'p> {
+    prefetched: &'p Prefetched,
+    lenient: bool,
+}
+
+impl<'de> DeserializeSeed<'de> for Element<'_> {
+    type Value = LearnedManeuver;
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<LearnedManeuver, D::Error> {
+        let ahead = self.prefetched.borrow_mut().pop_front();
+        match ahead {
+            Some(m) => {
+                IgnoredAny::deserialize(d)?;
+                Ok(m)
+            }
+            None if self.lenient => lenient::Maneuver::deserialize(d).map(Into::into),
+            None => LearnedManeuver::deserialize(d),
+        }
     }
 }
 
@@ -320,7 +351,7 @@ mod lenient {
 
     #[derive(Deserialize)]
     #[serde(rename = "LearnedManeuver")]
-    pub struct Maneuver {
+    pub(super) struct Maneuver {
         label: String,
         state: ManeuverState,
         nominal_duration_s: f64,

@@ -53,12 +53,28 @@ impl Read for Trickle<'_> {
     }
 }
 
+/// The read of `text` arriving 7 bytes at a time, as a network body does;
+/// checked against the read of it all at once (where the fast path runs
+/// far ahead of the streaming parser).
 fn read_all(text: &str, options: ReadOptions) -> Result<Vec<LearnedManeuver>, LibraryError> {
+    let trickled = read_from(
+        Trickle {
+            bytes: text.as_bytes(),
+            step: 7,
+        },
+        options,
+    );
+    let at_once = read_from(text.as_bytes(), options);
+    assert_eq!(
+        trickled.as_ref().map_err(|e| e.to_string()),
+        at_once.as_ref().map_err(|e| e.to_string()),
+        "trickled and at once"
+    );
+    trickled
+}
+
+fn read_from(input: impl Read, options: ReadOptions) -> Result<Vec<LearnedManeuver>, LibraryError> {
     let mut out = Vec::new();
-    let input = Trickle {
-        bytes: text.as_bytes(),
-        step: 7,
-    };
     let n = read_maneuvers(input, "test", options, |at, m| {
         assert_eq!(at, out.len(), "positions in file order");
         out.push(m);
@@ -131,8 +147,45 @@ fn refusals_match_from_json() {
         ),
         ("the array form", r#"["swoop-library", 1, []]"#.into()),
         ("a short array form", r#"["swoop-library", 1]"#.into()),
+        // Where the fast path (`prefetch`) hands over to the streaming parser.
+        (
+            "a byte after a maneuver",
+            good.replacen("\n    },\n    {", "\n    }#,\n    {", 1),
+        ),
+        ("a trailing comma in maneuvers", good.replace("}\n  ]", "},\n  ]")),
+        (
+            "a placeholder's look-alike",
+            good.replacen("\n    {", "\n    0,\n    {", 2),
+        ),
+        ("an escaped key", good.replace("\"maneuvers\"", "\"man\\u0065uvers\"")),
+        ("an escaped key, then the key again", {
+            let ms = serde_json::to_string(&library(3).maneuvers).unwrap();
+            let too_long = ms.replace("\"duration_s\":0.75", "\"duration_s\":60.0");
+            format!("{{\"format\": \"swoop-library\", \"version\": 1, \"man\\u0065uvers\": {ms}, \"maneuvers\": {too_long}}}")
+        }),
+        (
+            "the maneuvers twice",
+            good.replace("\n  \"maneuvers\": [", "\n  \"maneuvers\": [],\n  \"maneuvers\": ["),
+        ),
+        ("nesting past the recursion limit in an unknown field", {
+            let deep = format!("{}{}", "[".repeat(140), "]".repeat(140));
+            good.replacen("\"label\": ", &format!("\"deep\": {deep}, \"label\": "), 2)
+        }),
+        ("nesting past the recursion limit in the header", {
+            let deep = format!("{}{}", "[".repeat(140), "]".repeat(140));
+            good.replace("\"version\": 1", &format!("\"deep\": {deep}, \"version\": 1"))
+        }),
+        (
+            "line ends with returns",
+            good.replace('\n', "\r\n").replacen("\"q\": -2.5", "\"q\": x", 1),
+        ),
+        (
+            "a string among the header's values",
+            good.replace("\"version\": 1", "\"note\": \"maneuvers\", \"version\": 1"),
+        ),
     ];
     for (what, text) in broken {
+        assert_ne!(text, good, "{what}: the case changes the file");
         let whole = Library::from_json(&text, "test")
             .map(|l| l.maneuvers)
             .map_err(|e| e.to_string());
@@ -163,6 +216,33 @@ fn same_place(a: &str, b: &str) -> bool {
         }
         (x, y) => x == y,
     }
+}
+
+/// The fast path takes every maneuver of a well-formed file and leaves the
+/// rest of the text, line for line and column for column, as it was.
+#[test]
+fn maneuvers_are_parsed_ahead_and_stand_in_the_text_as_placeholders() {
+    use super::prefetch::{Prefetch, Prefetched};
+    let lib = library(6);
+    let text = lib.to_json();
+    let ahead = Prefetched::default();
+    let mut out = String::new();
+    let input = Trickle {
+        bytes: text.as_bytes(),
+        step: 7,
+    };
+    Prefetch::new(input, false, ahead.clone())
+        .read_to_string(&mut out)
+        .unwrap();
+    assert_eq!(Vec::from(ahead.take()), lib.maneuvers);
+    assert!(out.len() < text.len() / 4, "{out}");
+    let head = text.find("[\n").unwrap() + 1;
+    assert_eq!(out[..head], text[..head]);
+    let lines: Vec<(usize, usize)> = text.lines().zip(out.lines()).map(|(a, b)| (a.len(), b.len())).collect();
+    assert_eq!(text.lines().count(), out.lines().count());
+    // Each maneuver's last line (`    }` or `    },`) is as long as its placeholder's.
+    assert!(lines.iter().filter(|(a, b)| a == b).count() >= 6 + 4, "{lines:?}");
+    assert!(out.ends_with("\n  ]\n}\n"), "{out}");
 }
 
 #[test]
