@@ -22,7 +22,7 @@ const DEFAULT_CACHE_KIB: i64 = 2000;
 const DEFERRED_INDEXES: &[(&str, &str)] = &[
     (
         "maneuvers_by_state",
-        "CREATE INDEX maneuvers_by_state ON maneuvers (entry_speed_mps, shape_m)",
+        "CREATE INDEX maneuvers_by_state ON maneuvers (entry_speed_mps, turn_angle_deg)",
     ),
     ("primitives_by_q", "CREATE INDEX primitives_by_q ON primitives (q)"),
 ];
@@ -199,8 +199,8 @@ fn write_batch(
     let mut held = match held_before {
         0 => None,
         _ => Some(db.query(
-            c"SELECT id FROM maneuvers WHERE entry_speed_mps = ?1 AND shape_m = ?2 AND label = ?3 AND id <= ?4 \
-              ORDER BY id LIMIT 1",
+            c"SELECT id FROM maneuvers WHERE entry_speed_mps = ?1 AND turn_angle_deg = ?5 AND shape_m = ?2 \
+              AND label = ?3 AND id <= ?4 ORDER BY id LIMIT 1",
         )?),
     };
     let mut maneuver = db.query(
@@ -222,6 +222,7 @@ fn write_batch(
             held.bind_text(2, &p.shape_text)?;
             held.bind_text(3, &p.learned.label)?;
             held.bind_i64(4, held_before)?;
+            held.bind_f64(5, p.turn_angle_deg)?;
             let duplicate = held.next()?.map(|row| row.i64(0, "maneuvers.id")).transpose()?;
             held.reset()?;
             if let Some(id) = duplicate {

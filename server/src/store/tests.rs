@@ -115,6 +115,21 @@ async fn an_import_skips_states_already_stored_and_says_which() {
     let third = store.import(&relabelled, false).await.unwrap();
     assert_eq!((third.stored.len(), third.duplicates.len()), (1, 0));
 
+    // The same speed and turn angle with another shape is another state:
+    // the index narrows by speed and angle, the shape itself decides.
+    let mut reshaped = library(1, 1.0);
+    reshaped.maneuvers[0].state.shape_m[1].y += 0.01;
+    let fourth = store.import(&reshaped, false).await.unwrap();
+    assert_eq!((fourth.stored.len(), fourth.duplicates.len()), (1, 0));
+    let plan: Vec<(i64, i64, i64, String)> = sqlx::query_as(
+        "EXPLAIN QUERY PLAN SELECT id FROM maneuvers WHERE entry_speed_mps = ?1 AND turn_angle_deg = ?5 \
+         AND shape_m = ?2 AND label = ?3 AND id <= ?4 ORDER BY id LIMIT 1",
+    )
+    .fetch_all(&store.read)
+    .await
+    .unwrap();
+    assert!(plan.iter().any(|r| r.3.contains("INDEX maneuvers_by_state")), "{plan:?}");
+
     // With replace, the file is stored whole.
     let replaced = store.import(&next, true).await.unwrap();
     assert_eq!((replaced.stored.len(), replaced.duplicates.len()), (4, 0));
