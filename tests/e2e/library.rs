@@ -946,7 +946,7 @@ async fn import_export_round_trip_over_rest() {
 }
 
 /// The ids of every stored primitive, from each maneuver's record.
-async fn all_primitive_ids(server: &Server) -> Vec<i64> {
+pub async fn all_primitive_ids(server: &Server) -> Vec<i64> {
     let mut ids = Vec::new();
     for m in all_maneuvers(server, None, 1000).await {
         ids.extend(get_maneuver(server, m.id).await.primitives.iter().map(|p| p.id));

@@ -458,3 +458,69 @@ async fn a_canceled_running_job_stops_promptly_and_a_replace_waits_for_it() {
     assert_eq!(status, StatusCode::OK, "{text}");
     server.stop().await;
 }
+
+/// An outcome report while a long import holds the library's writes is
+/// answered UNAVAILABLE at once on both transports, naming why, instead of
+/// being held; once the import is done the same report counts.
+#[tokio::test]
+async fn a_report_during_a_long_import_is_unavailable_then_counts_after_it() {
+    let dir = TestDir::new();
+    let mut server = Server::start(&dir).await;
+    let text = crate::library::handmade_library().to_json();
+    let (status, _) = server.post_raw("/v1/library/import", text.clone()).await;
+    assert_eq!(status, StatusCode::OK);
+    let pid = crate::library::all_primitive_ids(&server).await[0];
+
+    // The same file again, its body stopped halfway: the import holds the
+    // library's writes while it waits for the rest.
+    let (rest_tx, rest_rx) = futures::channel::mpsc::unbounded::<Result<Vec<u8>, std::io::Error>>();
+    let half = text.len() / 2;
+    rest_tx.unbounded_send(Ok(text.as_bytes()[..half].to_vec())).unwrap();
+    let import = {
+        let request = server
+            .http()
+            .post(server.url("/v1/library/import"))
+            .header("content-type", "application/json")
+            .body(reqwest::Body::wrap_stream(rest_rx));
+        tokio::spawn(async move { request.send().await })
+    };
+    let report = serde_json::json!({"primitive_id": pid, "reward": 1.0});
+    let refused = within(Duration::from_secs(60), "a report to be turned away", async {
+        loop {
+            let (status, v) = server.post_json("/v1/outcomes", &report).await;
+            if status == StatusCode::SERVICE_UNAVAILABLE {
+                break v;
+            }
+            // Before the import began.
+            assert_eq!(status, StatusCode::OK, "{v}");
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let message = refused["error"]["message"].as_str().unwrap_or_default();
+    assert!(message.contains("busy with a long write"), "{refused}");
+    assert_eq!(refused["error"]["code"], "UNAVAILABLE", "{refused}");
+    let grpc = server
+        .library()
+        .report_outcome(pb::ReportOutcomeRequest {
+            primitive_id: pid,
+            reward: 1.0,
+            measure: None,
+            key: None,
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(grpc.code(), Code::Unavailable, "{grpc:?}");
+    assert!(grpc.message().contains("busy with a long write"), "{grpc:?}");
+
+    // The rest of the body: the import ends (every maneuver a duplicate)
+    // and the report counts.
+    rest_tx.unbounded_send(Ok(text.as_bytes()[half..].to_vec())).unwrap();
+    drop(rest_tx);
+    let answer = import.await.unwrap().expect("the import answers");
+    assert_eq!(answer.status(), StatusCode::OK);
+    let (status, v) = server.post_json("/v1/outcomes", &report).await;
+    assert_eq!(status, StatusCode::OK, "{v}");
+    assert_eq!(v["counted"], true, "{v}");
+    server.stop().await;
+}

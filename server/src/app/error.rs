@@ -100,6 +100,10 @@ impl AppError {
 
 impl From<StoreError> for AppError {
     fn from(e: StoreError) -> Self {
+        if let StoreError::Busy = e {
+            // Not a failure: the caller may retry.
+            return AppError::Unavailable(e.to_string());
+        }
         // Logged here, once, with the detail; callers get a plain message.
         tracing::error!(error = %e, "store failure");
         AppError::Internal(e.to_string())

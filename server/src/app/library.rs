@@ -11,6 +11,12 @@ use crate::metrics::Gauges;
 use crate::model::{LibraryStats, ManeuverRecord, OutcomeReceipt, Page, PrimitiveRecord};
 use crate::store::{ManeuverFilter, OutcomeStored};
 use std::sync::Arc;
+use std::time::Duration;
+
+/// How long an outcome report waits for the library's other writes: far
+/// longer than a job's results or another report take to write, far
+/// shorter than an import of a large library.
+const REPORT_WAIT: Duration = Duration::from_secs(2);
 
 /// The switch's answer for one state (eq 14), with what explains it: the
 /// index's own answer.
@@ -173,9 +179,21 @@ impl App {
     }
 
     /// Eq 7 for a vehicle's report, counted once per idempotency key.
+    /// A report waits at most `REPORT_WAIT` for the library's writes: a
+    /// long one (an import) answers it `Unavailable` at once instead of
+    /// holding the vehicle's request; the report is then not counted, and
+    /// its retry (same key) counts once.
     pub async fn report_outcome(&self, req: &ReportOutcomeInput) -> AppResult<OutcomeReceipt> {
         let report = req.parse()?;
-        let _writes = self.library_writes.lock().await;
+        let _writes = tokio::time::timeout(REPORT_WAIT, self.library_writes.lock())
+            .await
+            .map_err(|_| {
+                AppError::Unavailable(
+                    "the library is busy with a long write (such as an import): the outcome was not counted; \
+                     retry it later (with its key it counts once)"
+                        .into(),
+                )
+            })?;
         match self.store.report_outcome(&report).await? {
             OutcomeStored::Counted(p) => {
                 self.index.update_action(p.maneuver_id, p.id, p.q, p.visits);

@@ -152,8 +152,8 @@ const INTERNAL: SharedError = SharedError {
 const UNAVAILABLE: SharedError = SharedError {
     name: "Unavailable",
     status: "503",
-    description: "UNAVAILABLE: the server is shedding load or shutting down; retry after `Retry-After` seconds when \
-                  given.",
+    description: "UNAVAILABLE: the server is shedding load, shutting down, or busy with a long write to the library \
+                  (an import); retry after `Retry-After` seconds when given.",
     retry_after: true,
 };
 

@@ -40,11 +40,18 @@ pub enum StoreError {
     Corrupt(String),
     #[error("invalid database URL `{url}`: {message}")]
     Url { url: String, message: String },
+    /// No connection came free in the pool's wait: the single writer is
+    /// held by a long write (an import of a large library).
+    #[error("the library's store is busy with a long write (such as an import); retry later")]
+    Busy,
 }
 
 impl From<sqlx::Error> for StoreError {
     fn from(e: sqlx::Error) -> Self {
-        StoreError::Database(e)
+        match e {
+            sqlx::Error::PoolTimedOut => StoreError::Busy,
+            e => StoreError::Database(e),
+        }
     }
 }
 

@@ -128,7 +128,10 @@ async fn an_import_skips_states_already_stored_and_says_which() {
     .fetch_all(&store.read)
     .await
     .unwrap();
-    assert!(plan.iter().any(|r| r.3.contains("INDEX maneuvers_by_state")), "{plan:?}");
+    assert!(
+        plan.iter().any(|r| r.3.contains("INDEX maneuvers_by_state")),
+        "{plan:?}"
+    );
 
     // With replace, the file is stored whole.
     let replaced = store.import(&next, true).await.unwrap();

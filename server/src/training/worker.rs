@@ -4,7 +4,7 @@ use super::low_priority;
 use super::set::{first_pass, later_pass, learning_config};
 use crate::app::App;
 use crate::model::{JobRecord, JobState};
-use crate::store::{ClaimedJob, ItemCommit};
+use crate::store::{ClaimedJob, ItemCommit, StoreError};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -113,6 +113,10 @@ impl Worker {
                         _ = self.stop.changed() => {}
                         _ = tokio::time::sleep(self.lease.min(Duration::from_secs(1))) => {}
                     }
+                }
+                Err(StoreError::Busy) => {
+                    tracing::warn!(worker = %self.owner, "the store is busy with a long write; claiming jobs later");
+                    tokio::time::sleep(Duration::from_secs(1)).await;
                 }
                 Err(e) => {
                     tracing::error!(worker = %self.owner, error = %e, "cannot claim a job");
