@@ -24,7 +24,6 @@ const DEFERRED_INDEXES: &[(&str, &str)] = &[
         "maneuvers_by_state",
         "CREATE INDEX maneuvers_by_state ON maneuvers (entry_speed_mps, turn_angle_deg)",
     ),
-    ("primitives_by_q", "CREATE INDEX primitives_by_q ON primitives (q)"),
 ];
 
 /// A maneuver with its columns' text already written (JSON of the shape and
