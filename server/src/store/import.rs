@@ -19,12 +19,10 @@ const DEFAULT_CACHE_KIB: i64 = 2000;
 /// Secondary indexes (as `migrations/` creates them) rebuilt once at the end
 /// of an import into an empty library, instead of updated row by row in
 /// random order: one sort instead of millions of scattered page writes.
-const DEFERRED_INDEXES: &[(&str, &str)] = &[
-    (
-        "maneuvers_by_state",
-        "CREATE INDEX maneuvers_by_state ON maneuvers (entry_speed_mps, turn_angle_deg)",
-    ),
-];
+const DEFERRED_INDEXES: &[(&str, &str)] = &[(
+    "maneuvers_by_state",
+    "CREATE INDEX maneuvers_by_state ON maneuvers (entry_speed_mps, turn_angle_deg)",
+)];
 
 /// A maneuver with its columns' text already written (JSON of the shape and
 /// the profiles), so that CPU work happens where the batch is prepared (a
