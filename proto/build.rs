@@ -18,6 +18,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         out.join("swoop_descriptor.bin"),
         prost::Message::encode_to_vec(&descriptors),
     )?;
-    tonic_prost_build::configure().compile_fds(descriptors)?;
+    // The file's chunks as `bytes::Bytes`: handed from the server's chunk
+    // buffers to the transport, and from the transport to the client's
+    // file, without a copy of each megabyte.
+    tonic_prost_build::configure()
+        .bytes(".swoop.v1.LibraryChunk.data")
+        .bytes(".swoop.v1.ImportLibraryChunk.data")
+        .compile_fds(descriptors)?;
     Ok(())
 }

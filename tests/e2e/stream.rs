@@ -159,7 +159,7 @@ async fn grpc_import(
     replace: bool,
 ) -> Result<pb::ImportLibraryResponse, tonic::Status> {
     let messages = chunks.enumerate().map(move |(i, data)| pb::ImportLibraryChunk {
-        data: data.to_vec(),
+        data,
         replace: replace && i == 0,
     });
     let mut lib = server.library();
@@ -412,10 +412,7 @@ async fn bad_streams_are_refused_naming_the_problem_and_store_nothing() {
     // `replace` belongs to the first message.
     let mut messages: Vec<pb::ImportLibraryChunk> = pieces(&stored, 300)
         .into_iter()
-        .map(|data| pb::ImportLibraryChunk {
-            data: data.to_vec(),
-            replace: false,
-        })
+        .map(|data| pb::ImportLibraryChunk { data, replace: false })
         .collect();
     messages[2].replace = true;
     let e = server

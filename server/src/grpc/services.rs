@@ -7,7 +7,6 @@ use crate::app::input::{
     OutcomeKeyInput, OutcomeMeasureInput, PlanInput, ReportOutcomeInput, SubmitJobInput,
 };
 use crate::app::{App, AppError, ExportChunk};
-use bytes::Bytes;
 use futures::{Stream, StreamExt};
 use std::pin::Pin;
 use std::sync::Arc;
@@ -129,13 +128,13 @@ impl pb::library_service_server::LibraryService for Api {
         // `replace` comes with the first message; an empty stream is an empty file.
         let first = messages.message().await.map_err(|e| status(stream_error(e)))?;
         let replace = first.as_ref().is_some_and(|m| m.replace);
-        let head = futures::stream::iter(first.map(|m| Ok(Bytes::from(m.data))));
+        let head = futures::stream::iter(first.map(|m| Ok(m.data)));
         let rest = messages.map(move |m| match m {
             Ok(m) if m.replace && !replace => Err(AppError::invalid(
                 "replace",
                 "only the stream's first message sets replace; a later one set it",
             )),
-            Ok(m) => Ok(Bytes::from(m.data)),
+            Ok(m) => Ok(m.data),
             Err(e) => Err(stream_error(e)),
         });
         let s = self
@@ -216,7 +215,7 @@ fn stream_error(e: Status) -> AppError {
 
 fn library_chunk_out(c: &ExportChunk) -> pb::LibraryChunk {
     pb::LibraryChunk {
-        data: c.bytes.to_vec(),
+        data: c.bytes.clone(),
         totals: c.totals.map(|t| pb::ExportTotals {
             maneuvers: t.maneuvers,
             primitives: t.primitives,

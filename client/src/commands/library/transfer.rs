@@ -5,6 +5,7 @@
 use crate::output::{emit, emit_json};
 use crate::remote::Remote;
 use anyhow::{bail, Context, Result};
+use bytes::Bytes;
 use serde::Serialize;
 use std::io::{Read, Write};
 use std::path::Path;
@@ -38,34 +39,70 @@ const IMPORT_CHUNK_BYTES: usize = 1024 * 1024;
 /// Chunks read ahead of the network.
 const CHUNKS_AHEAD: usize = 4;
 
+/// Bytes written between two `sync_data` calls while an export arrives: the
+/// disk's writes then overlap the transfer, where the kernel would hold the
+/// whole file dirty and write it all in the final sync.
+const EXPORT_SYNC_BYTES: u64 = 32 * 1024 * 1024;
+/// Chunks received and not yet written (one MiB each).
+const CHUNKS_BEHIND: usize = 32;
+
 /// Writes the export stream to a temporary file beside `file` as it
-/// arrives, renamed to `file` once the whole file came (a failure leaves no
-/// half file); the counts come with the stream's last chunk.
+/// arrives (on a blocking thread, so receiving goes on while it writes),
+/// renamed to `file` once the whole file came (a failure leaves no half
+/// file); the counts come with the stream's last chunk.
 pub async fn export(remote: &Remote, file: &Path, json: bool) -> Result<()> {
     let dir = match file.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let mut out = tempfile::Builder::new()
+    let cannot_write = || format!("cannot write library {}", file.display());
+    let out = tempfile::Builder::new()
         .prefix(".swoop-export-")
         .tempfile_in(dir)
-        .with_context(|| format!("cannot write library {}", file.display()))?;
+        .with_context(cannot_write)?;
     let mut stream = remote
         .library()
         .export_library_stream(pb::ExportLibraryRequest {})
         .await
         .map_err(|e| remote.error(e))?
         .into_inner();
+    let (chunks_tx, mut chunks_rx) = tokio::sync::mpsc::channel::<Bytes>(CHUNKS_BEHIND);
+    let writer = tokio::task::spawn_blocking(move || -> std::io::Result<tempfile::NamedTempFile> {
+        let mut out = out;
+        let mut unsynced = 0u64;
+        while let Some(data) = chunks_rx.blocking_recv() {
+            out.write_all(&data)?;
+            unsynced += data.len() as u64;
+            if unsynced >= EXPORT_SYNC_BYTES {
+                out.as_file().sync_data()?;
+                unsynced = 0;
+            }
+        }
+        out.as_file().sync_all()?;
+        Ok(out)
+    });
     let mut bytes = 0u64;
     let mut totals = None;
-    while let Some(chunk) = stream.message().await.map_err(|e| remote.error(e))? {
-        out.write_all(&chunk.data)
-            .with_context(|| format!("cannot write library {}", file.display()))?;
-        bytes += chunk.data.len() as u64;
-        if chunk.totals.is_some() {
-            totals = chunk.totals;
+    let received: Result<()> = async {
+        while let Some(chunk) = stream.message().await.map_err(|e| remote.error(e))? {
+            bytes += chunk.data.len() as u64;
+            if chunk.totals.is_some() {
+                totals = chunk.totals;
+            }
+            if chunks_tx.send(chunk.data).await.is_err() {
+                // The writer stopped: its error is the answer.
+                break;
+            }
         }
+        Ok(())
     }
+    .await;
+    drop(chunks_tx);
+    let out = writer
+        .await
+        .context("the export's file writer stopped")?
+        .with_context(cannot_write)?;
+    received?;
     let Some(totals) = totals else {
         bail!(
             "the export from {} ended before its last chunk: nothing written",
@@ -79,11 +116,7 @@ pub async fn export(remote: &Remote, file: &Path, json: bool) -> Result<()> {
             totals.bytes
         );
     }
-    out.as_file()
-        .sync_all()
-        .with_context(|| format!("cannot write library {}", file.display()))?;
-    out.persist(file)
-        .with_context(|| format!("cannot write library {}", file.display()))?;
+    out.persist(file).with_context(cannot_write)?;
     let view = ExportView {
         server: remote.url().to_string(),
         file: file.display().to_string(),
@@ -127,7 +160,10 @@ pub async fn import(remote: &Remote, file: &Path, replace: bool, json: bool) -> 
                 return Ok(());
             }
             data.truncate(filled);
-            let chunk = pb::ImportLibraryChunk { data, replace };
+            let chunk = pb::ImportLibraryChunk {
+                data: data.into(),
+                replace,
+            };
             if chunks_tx.blocking_send(chunk).is_err() || filled < IMPORT_CHUNK_BYTES {
                 // The call ended (its answer says why), or the file did.
                 return Ok(());
