@@ -245,7 +245,12 @@ impl<R: Read> Prefetch<R> {
                 continue;
             }
             if !self.advance() {
-                // An element needs more input than is here.
+                // An element needs more input than is here: what is ready
+                // goes first, so the parse never runs further ahead than
+                // one read of input (the maneuvers it holds are bounded).
+                if !self.out.is_empty() {
+                    return;
+                }
                 if !self.fill() {
                     self.phase = Phase::Through;
                 }

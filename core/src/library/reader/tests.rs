@@ -245,6 +245,41 @@ fn maneuvers_are_parsed_ahead_and_stand_in_the_text_as_placeholders() {
     assert!(out.ends_with("\n  ]\n}\n"), "{out}");
 }
 
+/// The fast path parses no further ahead than what one read of input
+/// holds, however the input is cut: the maneuvers waiting for the parser
+/// are bounded, not the file.
+#[test]
+fn the_fast_path_runs_a_bounded_way_ahead() {
+    use super::prefetch::{Prefetch, Prefetched};
+    let lib = library(2000);
+    let text = lib.to_json();
+    for step in [4096, 4099] {
+        let ahead = Prefetched::default();
+        let input = Trickle {
+            bytes: text.as_bytes(),
+            step,
+        };
+        let mut prefetch = Prefetch::new(input, false, ahead.clone());
+        let (mut placeholders, mut most_ahead) = (0, 0);
+        let mut buf = [0u8; 64];
+        loop {
+            let n = prefetch.read(&mut buf).unwrap();
+            if n == 0 {
+                break;
+            }
+            // The head has no `0`: each one read is a placeholder.
+            placeholders += buf[..n].iter().filter(|&&b| b == b'0').count();
+            most_ahead = most_ahead.max(ahead.borrow().len() - placeholders);
+        }
+        assert_eq!(ahead.borrow().len(), 2000);
+        assert_eq!(placeholders, 2000);
+        assert!(
+            most_ahead <= 8,
+            "step {step}: {most_ahead} maneuvers parsed ahead of the reader"
+        );
+    }
+}
+
 #[test]
 fn an_invalid_maneuver_is_named_by_its_position() {
     let mut lib = library(4);
