@@ -40,9 +40,9 @@ pub enum StoreError {
     Corrupt(String),
     #[error("invalid database URL `{url}`: {message}")]
     Url { url: String, message: String },
-    /// No connection came free in the pool's wait: the single writer is
-    /// held by a long write (an import of a large library).
-    #[error("the library's store is busy with a long write (such as an import); retry later")]
+    /// No connection came free in the pool's wait: held by long work (the
+    /// single writer by an import of a large library, readers by exports).
+    #[error("the library's store is busy with long work (such as an import or exports); retry later")]
     Busy,
 }
 
