@@ -3,10 +3,14 @@
 //! each point also carrying a radius (how far its shape's control points
 //! reach from the centroid).
 //!
-//! Built once per segment (segments are immutable), so it can be a flat,
-//! balanced tree: median splits on the widest dimension, every node keeping
-//! the tight bounding box of its points and their largest radius, leaves
-//! holding a handful of points stored contiguously. The tree knows nothing of
+//! Built once per segment (segments are immutable), so it can be a flat
+//! tree: median splits on the widest shape feature, every node keeping the
+//! tight bounding box of its points (speed included) and their largest
+//! radius, leaves holding a handful of points stored contiguously. Near the
+//! bottom, each node of at most [`Q_SPLIT_POINTS`] points first splits off
+//! its highest-Q points (by the best Q each had at the build) as one leaf,
+//! so the best-Q search (`confident`) finds a region's likely winners in one
+//! leaf and can rule the rest of the region out by its lower Q bound. The tree knows nothing of
 //! eq (16): callers bring a [`LowerBound`] that turns boxes and points into
 //! lower bounds of their distance. Two queries:
 //! - [`KdTree::within`]: every point with |Δu| ≤ max_du and bound ≤ max_d,
@@ -37,13 +41,24 @@ pub(crate) type Point = [f64; DIM];
 /// than 12 on the synthetic libraries (BENCHMARKS.md, "Scale").
 const LEAF_SIZE: usize = 32;
 
-/// When choosing a split, a spread in u counts this much per m/s against 1
-/// per metre of centroid: the default closure's ε_λ/ε_u (0.05 m / 0.3 m/s),
-/// so an ε-box is about equally wide in every weighted dimension.
-const U_SPLIT_WEIGHT: f64 = 0.05 / 0.3;
+/// A node of at most this many points (and more than a leaf) splits off
+/// its `1 / Q_SPLIT_SHARE` highest-Q points — at most a leaf — before its
+/// median split (BENCHMARKS.md, "Scale", 2026-12-21 late).
+const Q_SPLIT_POINTS: usize = 32 * LEAF_SIZE;
+const Q_SPLIT_SHARE: usize = 32;
 
 /// Marks a leaf's children.
 const NO_CHILD: u32 = u32::MAX;
+
+/// A point to index: its coordinates, radius, and the best Q its maneuver
+/// has now (the Q split's key; any order of NaN and infinities will do, as
+/// it only places points and never decides an answer).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Placed {
+    pub point: Point,
+    pub radius_m: f64,
+    pub rank_q: f64,
+}
 
 /// A lower bound of the caller's distance from its query to stored points,
 /// from what the tree knows about them. Both must never exceed the true
@@ -118,15 +133,15 @@ pub(crate) struct KdTree {
 }
 
 impl KdTree {
-    /// The tree over `points` (all finite) with their radii, and `order`:
+    /// The tree over `points` (coordinates all finite), and `order`:
     /// `order[i]` is the input index of the point at tree position `i`, the
     /// position every query reports.
-    pub fn build(points: Vec<(Point, f64)>) -> (KdTree, Vec<u32>) {
+    pub fn build(points: Vec<Placed>) -> (KdTree, Vec<u32>) {
         Self::build_on(points, std::thread::available_parallelism().map_or(1, |n| n.get()))
     }
 
     /// [`KdTree::build`] on up to `threads` threads (the same tree for any count).
-    fn build_on(points: Vec<(Point, f64)>, threads: usize) -> (KdTree, Vec<u32>) {
+    fn build_on(points: Vec<Placed>, threads: usize) -> (KdTree, Vec<u32>) {
         assert!(
             points.len() < NO_CHILD as usize,
             "a segment holds fewer than 2³² points"
@@ -134,15 +149,15 @@ impl KdTree {
         let mut items: Vec<Item> = points
             .into_iter()
             .zip(0..)
-            .map(|((point, radius_m), input)| Item { point, radius_m, input })
+            .map(|(placed, input)| Item { placed, input })
             .collect();
         let mut nodes = Vec::with_capacity(if items.is_empty() {
             0
         } else {
-            subtree_nodes(items.len())
+            subtree_nodes(items.len(), true)
         });
         if !items.is_empty() {
-            build_node(&mut items, 0, &mut nodes, 0, threads);
+            build_node(&mut items, 0, &mut nodes, 0, threads, true);
         }
         let mut parents = vec![NO_CHILD; nodes.len()];
         let mut leaf_of = vec![0; items.len()];
@@ -156,8 +171,8 @@ impl KdTree {
             }
         }
         let tree = KdTree {
-            points: items.iter().map(|i| i.point).collect(),
-            radii_m: items.iter().map(|i| i.radius_m).collect(),
+            points: items.iter().map(|i| i.placed.point).collect(),
+            radii_m: items.iter().map(|i| i.placed.radius_m).collect(),
             nodes,
             parents,
             leaf_of,
@@ -329,8 +344,7 @@ impl Ord for Pending {
 
 /// A point during the build, with where it came from.
 struct Item {
-    point: Point,
-    radius_m: f64,
+    placed: Placed,
     input: u32,
 }
 
@@ -338,32 +352,46 @@ fn extent(items: &[Item]) -> (Point, Point, f64) {
     let mut lo = [f64::INFINITY; DIM];
     let mut hi = [f64::NEG_INFINITY; DIM];
     let mut max_radius_m: f64 = 0.0;
-    for item in items {
+    for Item { placed, .. } in items {
         for k in 0..DIM {
-            lo[k] = lo[k].min(item.point[k]);
-            hi[k] = hi[k].max(item.point[k]);
+            lo[k] = lo[k].min(placed.point[k]);
+            hi[k] = hi[k].max(placed.point[k]);
         }
-        max_radius_m = max_radius_m.max(item.radius_m);
+        max_radius_m = max_radius_m.max(placed.radius_m);
     }
     (lo, hi, max_radius_m)
 }
 
-/// The dimension to split: the widest, u weighted by [`U_SPLIT_WEIGHT`].
+/// The dimension to split: the widest shape feature. Never u: the
+/// nearest-state search (most of a not-confident lookup) ignores speed, and
+/// splits on it multiplied the subtrees it must visit; the ε-search still
+/// prunes on every node's and point's speed range.
 fn widest(lo: &Point, hi: &Point) -> usize {
-    let spread = |k: usize| (hi[k] - lo[k]) * if k == 0 { U_SPLIT_WEIGHT } else { 1.0 };
-    (1..DIM).fold(0, |best, k| if spread(k) > spread(best) { k } else { best })
+    let spread = |k: usize| hi[k] - lo[k];
+    (2..DIM).fold(1, |best, k| if spread(k) > spread(best) { k } else { best })
 }
 
 /// Subtrees at least this large are built on two threads (their halves at once).
 const PARALLEL_POINTS: usize = 50_000;
 
-/// How many nodes `build_node` makes for `n` points (n ≥ 1).
-fn subtree_nodes(n: usize) -> usize {
-    if n <= LEAF_SIZE {
-        1
+/// Where `build_node` splits `n` points (more than a leaf): the size of the
+/// first part, and whether it is the Q split (`q_pending`: no ancestor made one).
+fn split_of(n: usize, q_pending: bool) -> (usize, bool) {
+    if q_pending && n <= Q_SPLIT_POINTS {
+        (n / Q_SPLIT_SHARE, true)
     } else {
-        1 + subtree_nodes(n / 2) + subtree_nodes(n - n / 2)
+        (n / 2, false)
     }
+}
+
+/// How many nodes `build_node` makes for `n` points (n ≥ 1).
+fn subtree_nodes(n: usize, q_pending: bool) -> usize {
+    if n <= LEAF_SIZE {
+        return 1;
+    }
+    let (first, q_split) = split_of(n, q_pending);
+    let pending = q_pending && !q_split;
+    1 + subtree_nodes(first, pending) + subtree_nodes(n - first, pending)
 }
 
 /// Builds the subtree over `items` (tree positions from `start`) and
@@ -371,7 +399,14 @@ fn subtree_nodes(n: usize) -> usize {
 /// With `threads` > 1 a large subtree builds its right half on its own
 /// thread, into its own vector, appended after the left half (whose node
 /// count is known in advance), so the layout is the sequential one.
-fn build_node(items: &mut [Item], start: usize, nodes: &mut Vec<Node>, base: usize, threads: usize) -> u32 {
+fn build_node(
+    items: &mut [Item],
+    start: usize,
+    nodes: &mut Vec<Node>,
+    base: usize,
+    threads: usize,
+    q_pending: bool,
+) -> u32 {
     let (lo, hi, max_radius_m) = extent(items);
     let index = (base + nodes.len()) as u32;
     nodes.push(Node {
@@ -383,25 +418,33 @@ fn build_node(items: &mut [Item], start: usize, nodes: &mut Vec<Node>, base: usi
         children: [NO_CHILD; 2],
     });
     if items.len() > LEAF_SIZE {
-        let dim = widest(&lo, &hi);
-        let mid = items.len() / 2;
+        let (mid, q_split) = split_of(items.len(), q_pending);
+        if q_split {
+            // Highest Q first; the input index breaks ties, so the tree is the same on any thread count.
+            items.select_nth_unstable_by(mid, |a, b| {
+                (b.placed.rank_q.total_cmp(&a.placed.rank_q)).then(a.input.cmp(&b.input))
+            });
+        } else {
+            let dim = widest(&lo, &hi);
+            items.select_nth_unstable_by(mid, |a, b| a.placed.point[dim].total_cmp(&b.placed.point[dim]));
+        }
+        let pending = q_pending && !q_split;
         let parallel = threads > 1 && items.len() >= PARALLEL_POINTS;
-        items.select_nth_unstable_by(mid, |a, b| a.point[dim].total_cmp(&b.point[dim]));
         let (left, right) = items.split_at_mut(mid);
         let children = if parallel {
-            let right_base = index as usize + 1 + subtree_nodes(left.len());
-            let mut right_nodes = Vec::with_capacity(subtree_nodes(right.len()));
+            let right_base = index as usize + 1 + subtree_nodes(left.len(), pending);
+            let mut right_nodes = Vec::with_capacity(subtree_nodes(right.len(), pending));
             let half = threads / 2;
             let (l, r) = std::thread::scope(|scope| {
-                let r = scope.spawn(|| build_node(right, start + mid, &mut right_nodes, right_base, half));
-                let l = build_node(left, start, nodes, base, threads - half);
+                let r = scope.spawn(|| build_node(right, start + mid, &mut right_nodes, right_base, half, pending));
+                let l = build_node(left, start, nodes, base, threads - half, pending);
                 (l, r.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
             });
             nodes.extend(right_nodes);
             [l, r]
         } else {
-            let l = build_node(left, start, nodes, base, 1);
-            let r = build_node(right, start + mid, nodes, base, 1);
+            let l = build_node(left, start, nodes, base, 1, pending);
+            let r = build_node(right, start + mid, nodes, base, 1, pending);
             [l, r]
         };
         nodes[index as usize - base].children = children;
@@ -415,7 +458,7 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    fn random_points(rng: &mut ChaCha8Rng, n: usize) -> Vec<(Point, f64)> {
+    fn random_points(rng: &mut ChaCha8Rng, n: usize) -> Vec<Placed> {
         (0..n)
             .map(|_| {
                 // Clumps and exact duplicates, as libraries of similar turns have.
@@ -431,7 +474,17 @@ mod tests {
                         v
                     }
                 });
-                (point, rng.random_range(0.0..2.0))
+                // Q ties and maneuvers with no positive Q, too.
+                let rank_q = match rng.random_range(0..4) {
+                    0 => f64::NEG_INFINITY,
+                    1 => 0.5,
+                    _ => rng.random_range(0.0..1.0),
+                };
+                Placed {
+                    point,
+                    radius_m: rng.random_range(0.0..2.0),
+                    rank_q,
+                }
             })
             .collect()
     }
@@ -490,7 +543,37 @@ mod tests {
             assert_eq!(format!("{:?}", many.nodes), format!("{:?}", one.nodes));
             assert_eq!((&many.parents, &many.leaf_of), (&one.parents, &one.leaf_of));
         }
-        assert_eq!(one.nodes.len(), subtree_nodes(pts.len()));
+        assert_eq!(one.nodes.len(), subtree_nodes(pts.len(), true));
+    }
+
+    #[test]
+    fn nodes_of_a_thousand_points_split_off_their_highest_q_points() {
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        let pts = random_points(&mut rng, 5000);
+        let (tree, order) = KdTree::build(pts.clone());
+        let rank = |position: usize| pts[order[position] as usize].rank_q;
+        let mut q_splits = 0;
+        for (n, node) in tree.nodes.iter().enumerate() {
+            let (len, parent_len) = (
+                node.end - node.start,
+                tree.parent(n as u32).map(|p| tree.positions(p).len()),
+            );
+            let first_small = len as usize <= Q_SPLIT_POINTS && parent_len.is_none_or(|p| p > Q_SPLIT_POINTS);
+            if node.is_leaf() || !first_small {
+                continue;
+            }
+            q_splits += 1;
+            let [top, rest] = node.children.map(|c| tree.positions(c));
+            assert_eq!(top.len(), len as usize / Q_SPLIT_SHARE);
+            let least_top = top.map(rank).fold(f64::INFINITY, f64::min);
+            assert!(
+                rest.clone().all(|p| rank(p) <= least_top),
+                "node {n}: a higher Q outside its top leaf"
+            );
+            // Below it, only median splits.
+            assert!(tree.children(node.children[0]).is_none());
+        }
+        assert!(q_splits >= 4, "{q_splits} Q splits");
     }
 
     #[test]
@@ -502,8 +585,8 @@ mod tests {
         seen.sort_unstable();
         assert_eq!(seen, (0..1000).collect::<Vec<u32>>());
         for (position, &i) in order.iter().enumerate() {
-            assert_eq!(tree.point(position), &pts[i as usize].0);
-            assert_eq!(tree.radii_m[position], pts[i as usize].1);
+            assert_eq!(tree.point(position), &pts[i as usize].point);
+            assert_eq!(tree.radii_m[position], pts[i as usize].radius_m);
         }
     }
 
@@ -513,7 +596,7 @@ mod tests {
         for n in [0, 1, 5, 13, 700] {
             let (tree, _) = KdTree::build(random_points(&mut rng, n));
             for k in 0..60 {
-                let q = random_points(&mut rng, 1)[0].0;
+                let q = random_points(&mut rng, 1)[0].point;
                 let (du, dc) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
                 let qc = *features_of(&q);
                 let mut found = Vec::new();
@@ -546,7 +629,7 @@ mod tests {
         for n in [1, 2, 40, 900] {
             let (tree, _) = KdTree::build(random_points(&mut rng, n));
             for _ in 0..50 {
-                let qc = *features_of(&random_points(&mut rng, 1)[0].0);
+                let qc = *features_of(&random_points(&mut rng, 1)[0].point);
                 // The "true" distance is the centroid distance; a shrunk bound must still find it.
                 let dist = |p: usize| euclid_m(&qc, features_of(tree.point(p)));
                 let expected = (0..tree.len())

@@ -19,7 +19,7 @@ use super::centroid::{
     is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, GroupWeights, Shape, TREE_SAMPLES,
 };
 use super::entry::{Action, SeqLock, Source};
-use super::kdtree::{KdTree, Point};
+use super::kdtree::{KdTree, Placed, Point};
 use super::qbound::{best_q, Kind, QBounds};
 use super::query::{Found, Query};
 use super::transfer::ShapeBound;
@@ -60,13 +60,27 @@ fn state_of(u_mps: f64, shape: &Shape) -> ManeuverState {
     }
 }
 
+/// The best positive Q of a maneuver's actions now (−∞ if none): where the
+/// tree's Q split places it.
+fn rank_q(source: &Source) -> f64 {
+    match source {
+        Source::New(m) => m
+            .actions
+            .iter()
+            .map(|a| a.q)
+            .filter(|&q| q > 0.0)
+            .fold(f64::NEG_INFINITY, f64::max),
+        Source::Old(s, i) => s.best_q(*i as usize)[Kind::Any as usize],
+    }
+}
+
 impl Segment {
     /// The segment over `sources` (ids unique).
     pub fn build(sources: Vec<Source<'_>>) -> Segment {
         let (weights, runs) = (CentroidWeights::new(TREE_SAMPLES), GroupWeights::new());
         let mut regular = Vec::with_capacity(sources.len());
         let mut irregular = Vec::new();
-        let mut points: Vec<(Point, f64)> = Vec::with_capacity(sources.len());
+        let mut points: Vec<Placed> = Vec::with_capacity(sources.len());
         let mut shapes_in: Vec<Shape> = Vec::with_capacity(sources.len());
         for source in sources {
             let state = source.state();
@@ -78,7 +92,11 @@ impl Segment {
             let c = weights.centroid_m(&shape);
             let f = runs.features(&shape);
             let point: Point = std::array::from_fn(|k| if k == 0 { state.entry_speed_mps } else { f[k - 1] });
-            points.push((point, radius_m(&shape, &c)));
+            points.push(Placed {
+                point,
+                radius_m: radius_m(&shape, &c),
+                rank_q: rank_q(&source),
+            });
             shapes_in.push(shape);
             regular.push(source);
         }
