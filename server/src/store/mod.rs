@@ -93,12 +93,17 @@ impl Store {
             // A belt to the single writer's braces: another process (a backup
             // tool) holding the lock briefly makes us wait, not fail.
             .busy_timeout(Duration::from_secs(30));
+        // No ping before each acquire (sqlx's default): a SQLite connection
+        // is a file handle in this process, not a socket that may have died,
+        // and the ping is a round trip to its worker thread on every query.
         let write = SqlitePoolOptions::new()
+            .test_before_acquire(false)
             .max_connections(1)
             .connect_with(options.clone())
             .await?;
         sqlx::migrate!("../migrations").run(&write).await?;
         let read = SqlitePoolOptions::new()
+            .test_before_acquire(false)
             .max_connections(8)
             .connect_with(options.read_only(true))
             .await?;
