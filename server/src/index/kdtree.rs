@@ -10,9 +10,10 @@
 //! bottom, each node of at most [`Q_SPLIT_POINTS`] points first splits off
 //! its highest-Q points (by the best Q each had at the build) as one leaf,
 //! so the best-Q search (`confident`) finds a region's likely winners in one
-//! leaf and can rule the rest of the region out by its lower Q bound. The tree knows nothing of
-//! eq (16): callers bring a [`LowerBound`] that turns boxes and points into
-//! lower bounds of their distance. Two queries:
+//! leaf and can rule the rest of the region out by its lower Q bound.
+//!
+//! The tree knows nothing of eq (16): callers bring a [`LowerBound`] that
+//! turns boxes and points into lower bounds of their distance. Two queries:
 //! - [`KdTree::within`]: every point with |Δu| ≤ max_du and bound ≤ max_d,
 //!   for ε-close candidates;
 //! - [`KdTree::best_first`]: points in increasing order of their nodes'
@@ -420,10 +421,8 @@ fn build_node(
     if items.len() > LEAF_SIZE {
         let (mid, q_split) = split_of(items.len(), q_pending);
         if q_split {
-            // Highest Q first; the input index breaks ties, so the tree is the same on any thread count.
-            items.select_nth_unstable_by(mid, |a, b| {
-                (b.placed.rank_q.total_cmp(&a.placed.rank_q)).then(a.input.cmp(&b.input))
-            });
+            // Highest Q first.
+            items.select_nth_unstable_by(mid, |a, b| b.placed.rank_q.total_cmp(&a.placed.rank_q));
         } else {
             let dim = widest(&lo, &hi);
             items.select_nth_unstable_by(mid, |a, b| a.placed.point[dim].total_cmp(&b.placed.point[dim]));
@@ -570,7 +569,7 @@ mod tests {
                 rest.clone().all(|p| rank(p) <= least_top),
                 "node {n}: a higher Q outside its top leaf"
             );
-            // Below it, only median splits.
+            // The top part is one leaf.
             assert!(tree.children(node.children[0]).is_none());
         }
         assert!(q_splits >= 4, "{q_splits} Q splits");
