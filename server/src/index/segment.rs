@@ -20,7 +20,7 @@ use super::centroid::{
 };
 use super::entry::{Action, SeqLock, Source};
 use super::kdtree::{KdTree, Placed, Point};
-use super::qbound::{best_q, Kind, QBounds};
+use super::qbound::{best_q, eligible, Kind, QBounds};
 use super::query::{Found, Query};
 use super::transfer::ShapeBound;
 use swoop_core::maneuver::{ManeuverState, StateDistance};
@@ -67,8 +67,8 @@ fn rank_q(source: &Source) -> f64 {
         Source::New(m) => m
             .actions
             .iter()
+            .filter(|a| eligible(a.q, a.primitive.duration_s, m.nominal_duration_s, Kind::Any))
             .map(|a| a.q)
-            .filter(|&q| q > 0.0)
             .fold(f64::NEG_INFINITY, f64::max),
         Source::Old(s, i) => s.best_q(*i as usize)[Kind::Any as usize],
     }

@@ -78,7 +78,6 @@ pub async fn export(remote: &Remote, file: &Path, json: bool) -> Result<()> {
                 unsynced = 0;
             }
         }
-        out.as_file().sync_all()?;
         Ok(out)
     });
     let mut bytes = 0u64;
@@ -116,7 +115,17 @@ pub async fn export(remote: &Remote, file: &Path, json: bool) -> Result<()> {
             totals.bytes
         );
     }
-    out.persist(file).with_context(cannot_write)?;
+    // Only a whole file is synced and named (a failed export's temporary
+    // file is just deleted), off the runtime's threads like its writes.
+    let target = file.to_path_buf();
+    tokio::task::spawn_blocking(move || -> Result<()> {
+        out.as_file().sync_all()?;
+        out.persist(&target)?;
+        Ok(())
+    })
+    .await
+    .context("the export's file writer stopped")?
+    .with_context(cannot_write)?;
     let view = ExportView {
         server: remote.url().to_string(),
         file: file.display().to_string(),
