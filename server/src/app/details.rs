@@ -97,15 +97,27 @@ impl App {
             ids.sort_unstable();
             ids.dedup();
         }
-        if !want_labels.is_empty() {
-            for (id, label) in self.store.labels(&want_labels).await? {
-                self.details.labels.put(id, Arc::from(label));
+        // A lookup's few rows are read at once on this thread; many, or
+        // whatever that cannot read, through the store's pool.
+        let (labels, primitives) = match self.store.details_now(&want_labels, &want_primitives) {
+            Some(rows) => rows,
+            None => {
+                let labels = match want_labels.is_empty() {
+                    true => Vec::new(),
+                    false => self.store.labels(&want_labels).await?,
+                };
+                let primitives = match want_primitives.is_empty() {
+                    true => Vec::new(),
+                    false => self.store.primitives(&want_primitives).await?,
+                };
+                (labels, primitives)
             }
+        };
+        for (id, label) in labels {
+            self.details.labels.put(id, Arc::from(label));
         }
-        if !want_primitives.is_empty() {
-            for (id, p) in self.store.primitives(&want_primitives).await? {
-                self.details.primitives.put(id, Arc::new(p));
-            }
+        for (id, p) in primitives {
+            self.details.primitives.put(id, Arc::new(p));
         }
         let (mut still_labels, mut still_primitives) = (Vec::new(), Vec::new());
         each_answer(lookups, &mut |l| {

@@ -104,7 +104,7 @@ fn maneuver_of(row: &Row<'_>) -> StoreResult<(i64, LearnedManeuver)> {
     ))
 }
 
-fn action_of(row: &Row<'_>) -> StoreResult<ActionRecord> {
+pub(super) fn action_of(row: &Row<'_>) -> StoreResult<ActionRecord> {
     Ok(ActionRecord {
         primitive: Primitive {
             duration_s: row.f64(1, "primitives.duration_s")?,

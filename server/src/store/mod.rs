@@ -12,6 +12,7 @@ mod import;
 mod index_load;
 mod jobs;
 mod maneuvers;
+mod point_reads;
 mod raw;
 mod rows;
 pub mod time;
@@ -20,9 +21,13 @@ pub use export::ExportPage;
 pub use import::{BatchWritten, ImportBatch, ImportTx};
 pub use jobs::{ClaimedJob, ItemCommit, JobListFilter};
 pub use maneuvers::{Imported, ManeuverFilter, NewManeuver, OutcomeStored};
+pub use point_reads::{PointRows, INLINE_IDS};
+
+use point_reads::PointReaders;
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 use std::str::FromStr;
+use std::sync::Arc;
 use std::time::Duration;
 
 // The sqlx errors are in the message, not chained as sources, so a report
@@ -67,6 +72,8 @@ pub type StoreResult<T> = Result<T, StoreError>;
 pub struct Store {
     read: SqlitePool,
     write: SqlitePool,
+    /// Handles of the same file for the small reads lookups make inline.
+    points: Arc<PointReaders>,
 }
 
 impl Store {
@@ -79,6 +86,8 @@ impl Store {
                 message: "only SQLite is supported: give sqlite://PATH (created if missing)".into(),
             });
         }
+        // sqlx names an in-memory database by a URI it alone can open.
+        let in_memory = url.contains(":memory:") || url.contains("mode=memory");
         let options = SqliteConnectOptions::from_str(url)
             .map_err(|e| StoreError::Url {
                 url: url.into(),
@@ -96,6 +105,7 @@ impl Store {
         // No ping before each acquire (sqlx's default): a SQLite connection
         // is a file handle in this process, not a socket that may have died,
         // and the ping is a round trip to its worker thread on every query.
+        let path = (!in_memory).then(|| options.get_filename().to_path_buf());
         let write = SqlitePoolOptions::new()
             .test_before_acquire(false)
             .max_connections(1)
@@ -107,7 +117,11 @@ impl Store {
             .max_connections(8)
             .connect_with(options.read_only(true))
             .await?;
-        Ok(Store { read, write })
+        Ok(Store {
+            read,
+            write,
+            points: Arc::new(PointReaders::new(path)),
+        })
     }
 
     /// Flush the WAL into the main file (on shutdown, so the file alone is the library).
@@ -118,7 +132,15 @@ impl Store {
         Ok(())
     }
 
+    /// Labels and primitives of a few ids (at most [`INLINE_IDS`]) read on
+    /// this thread at once, or `None`: read them with [`Store::labels`] and
+    /// [`Store::primitives`] (see `point_reads`).
+    pub fn details_now(&self, labels: &[i64], primitives: &[i64]) -> Option<PointRows> {
+        self.points.read(labels, primitives)
+    }
+
     pub async fn close(&self) {
+        self.points.close();
         self.read.close().await;
         self.write.close().await;
     }

@@ -18,8 +18,9 @@ use super::{StoreError, StoreResult};
 use libsqlite3_sys as ffi;
 use sqlx::pool::PoolConnection;
 use sqlx::Sqlite;
-use std::ffi::{c_int, CStr};
+use std::ffi::{c_int, CStr, CString};
 use std::marker::PhantomData;
+use std::path::Path;
 use std::ptr::NonNull;
 
 /// Runs `read` on a connection of the pool, inside one read transaction
@@ -75,6 +76,61 @@ where
         // The task panicked: the connection went with it, so nothing is
         // left to give back; callers treat this as the end of their work.
         Err(e) => std::panic::resume_unwind(e.into_panic()),
+    }
+}
+
+/// A read-only handle opened here, not by sqlx: the inline point reads
+/// own (`point_reads`). Opened in SQLite's multi-thread mode, so it may move
+/// between threads as long as one uses it at a time, which owning it (or
+/// `&mut` to it) guarantees. No busy timeout: a read that would wait for a
+/// lock fails at once, and its caller reads through sqlx instead.
+pub(crate) struct OwnedConnection {
+    db: NonNull<ffi::sqlite3>,
+}
+
+// SAFETY: see the type's comment (multi-thread mode, one user at a time).
+unsafe impl Send for OwnedConnection {}
+
+impl OwnedConnection {
+    /// Opens the existing database file at `path` for reading.
+    pub fn open_read_only(path: &Path) -> StoreResult<Self> {
+        use std::os::unix::ffi::OsStrExt;
+        let name = CString::new(path.as_os_str().as_bytes())
+            .map_err(|_| StoreError::Sqlite(format!("database path {} holds a NUL byte", path.display())))?;
+        let mut db = std::ptr::null_mut();
+        let flags = ffi::SQLITE_OPEN_READONLY | ffi::SQLITE_OPEN_NOMUTEX;
+        // SAFETY: `name` is NUL-terminated; `db` receives a handle (even on
+        // failure, when it is closed below); no VFS name.
+        let rc = unsafe { ffi::sqlite3_open_v2(name.as_ptr(), &mut db, flags, std::ptr::null()) };
+        let db = NonNull::new(db).ok_or_else(|| StoreError::Sqlite("SQLite could not allocate a handle".into()))?;
+        let owned = OwnedConnection { db };
+        if rc != ffi::SQLITE_OK {
+            let sql = c"-- open";
+            return Err(owned
+                .connection()
+                .check(rc, sql)
+                .err()
+                .unwrap_or_else(|| StoreError::Sqlite(format!("opening {} failed (code {rc})", path.display()))));
+        }
+        Ok(owned)
+    }
+
+    /// The handle, for queries; borrowed so that no statement outlives it.
+    pub fn connection(&self) -> Connection<'_> {
+        Connection {
+            db: self.db,
+            _locked: PhantomData,
+        }
+    }
+}
+
+impl Drop for OwnedConnection {
+    fn drop(&mut self) {
+        // SAFETY: ours, closed once; every statement was finalized with the
+        // `Rows` that borrowed the connection.
+        unsafe {
+            ffi::sqlite3_close(self.db.as_ptr());
+        }
     }
 }
 

@@ -52,6 +52,7 @@ async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reu
         let old = Store {
             read: pool.clone(),
             write: pool.clone(),
+            points: std::sync::Arc::new(super::PointReaders::new(None)),
         };
         old.import(&library(1, 2.0), false).await.unwrap();
         sqlx::query("UPDATE primitives SET maneuver_id = 7")
@@ -249,4 +250,40 @@ async fn the_index_load_reads_every_action_in_ordinal_order_and_names_a_corrupt_
             assert!(error.contains(named), "{corrupt}: {error}");
         }
     }
+}
+
+/// A lookup's labels and primitives read inline are the rows the pool
+/// reads (an id not stored is absent from both); what the inline read does
+/// not take — too many ids, a closed store — it leaves to the pool.
+#[tokio::test]
+async fn inline_point_reads_give_the_pools_rows_or_leave_the_read_to_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&url(&dir)).await.unwrap();
+    let imported = store.import(&library(40, 1.0), false).await.unwrap();
+    let missing = imported.ids.iter().max().unwrap() + 1_000;
+    let maneuvers = vec![imported.ids[0], imported.ids[7], missing];
+    let primitives: Vec<i64> = imported.stored[3..5]
+        .iter()
+        .flat_map(|m| m.actions.iter().map(|a| a.primitive_id))
+        .chain([missing])
+        .collect();
+
+    let (labels, read) = store
+        .details_now(&maneuvers, &primitives)
+        .expect("a few ids are read inline");
+    assert_eq!(labels, store.labels(&maneuvers).await.unwrap());
+    assert_eq!(labels.len(), 2);
+    let pooled = store.primitives(&primitives).await.unwrap();
+    assert_eq!(read.len(), 4);
+    assert_eq!(read, pooled);
+
+    assert!(
+        store.details_now(&imported.ids, &[]).is_none(),
+        "40 ids are more than an answer names"
+    );
+    store.close().await;
+    assert!(
+        store.details_now(&maneuvers, &[]).is_none(),
+        "a closed store reads nothing inline"
+    );
 }
