@@ -1,5 +1,5 @@
 //! Training's CPU work on threads of its own, at a lower priority than the
-//! runtime's and the blocking pool's (nice 10 on Linux), so lookups keep the
+//! runtime's and the blocking pool's (SCHED_IDLE and nice 10 on Linux), so lookups keep the
 //! CPU while a job learns (at the same priority a job took a core from them:
 //! open-loop lookup p99 10.8 → 140 ms on 2 cores, BENCHMARKS.md). An
 //! unprivileged thread cannot raise its priority again, so this work never
@@ -59,6 +59,15 @@ fn lower_priority() {
     unsafe {
         libc::nice(TRAINING_NICENESS);
     }
+    // SCHED_IDLE as well: a woken thread of normal policy preempts an idle-
+    // policy one at once, where a nice thread may still run out its slice
+    // (milliseconds) before a lookup's thread gets the core. Any thread may
+    // lower itself to it; a failure leaves it at nice 10.
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: pid 0 is the calling thread; `param` is a valid sched_param for the call's duration.
+    unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
+    }
 }
 
 #[cfg(not(target_os = "linux"))]
@@ -80,6 +89,14 @@ mod tests {
         let inside = join(rx).await.unwrap();
         if cfg!(target_os = "linux") {
             assert_eq!(inside, (before + TRAINING_NICENESS).min(19));
+        }
+        #[cfg(target_os = "linux")]
+        {
+            // SAFETY: sched_getscheduler reads the calling thread's policy (pid 0).
+            let policy = || unsafe { libc::sched_getscheduler(0) };
+            let before = policy();
+            assert_eq!(join(spawn(policy).unwrap()).await.unwrap(), libc::SCHED_IDLE);
+            assert_eq!(policy(), before);
         }
         assert_eq!(niceness_of_this_thread(), before);
     }
