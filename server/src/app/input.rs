@@ -510,8 +510,10 @@ pub mod whole {
 /// file) to beyond core's checks: a state within the bounds a lookup's state
 /// must keep, and visits the store can hold; the error names `library_json`.
 pub fn check_imported(i: usize, m: &LearnedManeuver) -> AppResult<()> {
-    check_state(&format!("maneuvers[{i}].state"), &m.state)
-        .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+    if !state_ok(&m.state) {
+        check_state(&format!("maneuvers[{i}].state"), &m.state)
+            .map_err(|e| AppError::invalid("library_json", e.to_string()))?;
+    }
     for (j, a) in m.actions.iter().enumerate() {
         if a.visits > MAX_VISITS {
             return Err(AppError::invalid(
@@ -537,6 +539,9 @@ pub fn finite(field: &str, v: f64) -> AppResult<f64> {
 /// A point a request gives: each coordinate finite and within
 /// ±[`MAX_COORDINATE_M`]; the error names the axis (`start_m.y`).
 pub fn vec3(field: &str, v: [f64; 3]) -> AppResult<Vector3<f64>> {
+    if point_ok(v) {
+        return Ok(Vector3::new(v[0], v[1], v[2]));
+    }
     for (axis, c) in ["x", "y", "z"].iter().zip(v) {
         let f = format!("{field}.{axis}");
         finite(&f, c)?;
@@ -550,8 +555,28 @@ pub fn vec3(field: &str, v: [f64; 3]) -> AppResult<Vector3<f64>> {
     Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
+/// What [`vec3`] accepts, without naming anything: checks of valid input
+/// (every lookup's state, every maneuver of an import) allocate no field
+/// names; only a refusal builds its message.
+fn point_ok(v: [f64; 3]) -> bool {
+    v.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORDINATE_M)
+}
+
+/// What [`entry_speed`] accepts (see [`point_ok`]).
+fn speed_ok(u: f64) -> bool {
+    u.is_finite() && (0.0..=MAX_ENTRY_SPEED_MPS).contains(&u)
+}
+
+/// What [`check_state`] accepts (see [`point_ok`]).
+fn state_ok(s: &ManeuverState) -> bool {
+    speed_ok(s.entry_speed_mps) && s.shape_m.iter().all(|p| point_ok([p.x, p.y, p.z]))
+}
+
 /// An entry speed: finite and in [0, [`MAX_ENTRY_SPEED_MPS`]].
 pub fn entry_speed(field: &str, u: f64) -> AppResult<f64> {
+    if speed_ok(u) {
+        return Ok(u);
+    }
     let u = finite(field, u)?;
     if !(0.0..=MAX_ENTRY_SPEED_MPS).contains(&u) {
         return Err(AppError::invalid(
@@ -565,6 +590,9 @@ pub fn entry_speed(field: &str, u: f64) -> AppResult<f64> {
 /// A whole state within the request bounds (speed and every control
 /// point), for states that arrive already parsed, as in a library file.
 pub fn check_state(field: &str, s: &ManeuverState) -> AppResult<()> {
+    if state_ok(s) {
+        return Ok(());
+    }
     entry_speed(&format!("{field}.entry_speed_mps"), s.entry_speed_mps)?;
     for (i, p) in s.shape_m.iter().enumerate() {
         vec3(&format!("{field}.shape_m[{i}]"), [p.x, p.y, p.z])?;
@@ -586,6 +614,19 @@ pub fn required<T>(field: &str, v: Option<T>) -> AppResult<T> {
 
 impl StateInput {
     pub fn parse(&self, field: &str) -> AppResult<ManeuverState> {
+        if speed_ok(self.entry_speed_mps)
+            && self.shape_m.len() == SHAPE_POINTS
+            && self.shape_m.iter().all(|p| point_ok(*p))
+        {
+            let mut shape_m = [Vector3::zeros(); SHAPE_POINTS];
+            for (s, p) in shape_m.iter_mut().zip(&self.shape_m) {
+                *s = Vector3::new(p[0], p[1], p[2]);
+            }
+            return Ok(ManeuverState {
+                entry_speed_mps: self.entry_speed_mps,
+                shape_m,
+            });
+        }
         let u = entry_speed(&format!("{field}.entry_speed_mps"), self.entry_speed_mps)?;
         if self.shape_m.len() != SHAPE_POINTS {
             return Err(AppError::invalid(
@@ -802,6 +843,29 @@ mod tests {
             vec3("goal_m", [0.0, 1001.0, 0.0]).unwrap_err().field(),
             Some("goal_m.y")
         );
+    }
+
+    #[test]
+    fn a_stored_state_is_checked_to_the_same_bounds_naming_the_field() {
+        let state = |u: f64, c: f64| ManeuverState {
+            entry_speed_mps: u,
+            shape_m: [Vector3::new(0.0, c, 0.0); SHAPE_POINTS],
+        };
+        for ok in [
+            state(0.0, -MAX_COORDINATE_M),
+            state(MAX_ENTRY_SPEED_MPS, MAX_COORDINATE_M),
+            state(-0.0, 0.0),
+        ] {
+            assert!(check_state("s", &ok).is_ok(), "{ok:?}");
+        }
+        for (bad, field) in [
+            (state(f64::NAN, 0.0), "s.entry_speed_mps"),
+            (state(-1e-300, 0.0), "s.entry_speed_mps"),
+            (state(1.0, f64::INFINITY), "s.shape_m[0].y"),
+            (state(1.0, -MAX_COORDINATE_M - 1e-9), "s.shape_m[0].y"),
+        ] {
+            assert_eq!(check_state("s", &bad).unwrap_err().field(), Some(field), "{bad:?}");
+        }
     }
 
     #[test]
