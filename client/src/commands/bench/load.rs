@@ -115,11 +115,10 @@ pub async fn open_loop(
     let mut tally = Tally::default();
     let mut in_flight: JoinSet<Sent> = JoinSet::new();
     let start = Instant::now();
-    for k in 0..requests {
-        let intended = start + Duration::from_secs_f64(k as f64 / rate_per_s);
-        if intended > Instant::now() {
-            tokio::time::sleep_until(intended).await;
-        }
+    let due = move |k: u64| start + Duration::from_secs_f64(k as f64 / rate_per_s);
+    let mut pacer = pace(requests, move |k| due(k).into_std());
+    while let Some(k) = pacer.recv().await {
+        let intended = due(k);
         while let Some(joined) = in_flight.try_join_next() {
             record_sent(&mut tally, joined);
         }
@@ -151,6 +150,31 @@ pub async fn open_loop(
         record_sent(&mut tally, joined);
     }
     (tally, start.elapsed())
+}
+
+/// Names each lookup `k` of `0..requests` when it is due (`due(k)`), from
+/// an OS thread of its own. Why not tokio's timer: it ticks in whole
+/// milliseconds, so lookups due within one would leave together up to a
+/// millisecond late, and the open loop would charge that lateness to the
+/// server; a thread's sleep wakes within tens of microseconds. Dropping the
+/// receiver ends the thread at its next lookup.
+fn pace(
+    requests: u64,
+    due: impl Fn(u64) -> std::time::Instant + Send + 'static,
+) -> tokio::sync::mpsc::UnboundedReceiver<u64> {
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    std::thread::spawn(move || {
+        for k in 0..requests {
+            let wait = due(k).saturating_duration_since(std::time::Instant::now());
+            if !wait.is_zero() {
+                std::thread::sleep(wait);
+            }
+            if tx.send(k).is_err() {
+                break;
+            }
+        }
+    });
+    rx
 }
 
 /// Closed loop: `concurrency` workers, each sending the next lookup as soon
@@ -204,4 +228,24 @@ pub async fn sequential(client: &Client, job: &Job, requests: u64) -> (Tally, Du
         tally.record(outcome, ms(sent.elapsed()));
     }
     (tally, start.elapsed())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pace;
+    use std::time::{Duration, Instant};
+
+    /// Every lookup is named once, in order, and never before it is due.
+    #[tokio::test]
+    async fn the_pacer_names_each_lookup_in_order_once_it_is_due() {
+        let start = Instant::now();
+        let due = move |k: u64| start + Duration::from_micros(300 * k);
+        let mut pacer = pace(40, due);
+        let mut named = Vec::new();
+        while let Some(k) = pacer.recv().await {
+            assert!(Instant::now() >= due(k), "lookup {k} named early");
+            named.push(k);
+        }
+        assert_eq!(named, (0..40).collect::<Vec<_>>());
+    }
 }
