@@ -63,7 +63,8 @@ grep -o 'state index loaded[^"]*' "$WORK/log" | head -1 || true
 echo "== sequential, one connection, 5,000 lookups: $(bench --sequential 5000)"
 echo "== closed loop, 64 in flight over 4 connections, 300,000 lookups: $(bench --concurrency 64 --requests 300000)"
 echo "== open loop, 5,000/s for 30 s: $(bench --rate 5000 --duration 30)"
-curl -fsS "http://$HTTP/v1/jobs" -H 'Content-Type: application/json' -d '{"spec": {"catalog": "standard"}}' >/dev/null
+# 800 iterations: the job learns through the whole 30 s window (the default 200 end after ~10 s).
+curl -fsS "http://$HTTP/v1/jobs" -H 'Content-Type: application/json' -d '{"spec": {"catalog": "standard", "iterations": 800}}' >/dev/null
 sleep 2
 echo "== open loop, 5,000/s for 30 s, a training job running: $(bench --rate 5000 --duration 30)"
 echo "   job: $(curl -fsS "http://$HTTP/v1/jobs" | python3 -c 'import json,sys; j=json.load(sys.stdin)["jobs"][0]; print(j.get("state"), j.get("progress"))' || echo unknown)"
