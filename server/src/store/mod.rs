@@ -102,10 +102,10 @@ impl Store {
             // A belt to the single writer's braces: another process (a backup
             // tool) holding the lock briefly makes us wait, not fail.
             .busy_timeout(Duration::from_secs(30));
+        let path = (!in_memory).then(|| options.get_filename().to_path_buf());
         // No ping before each acquire (sqlx's default): a SQLite connection
         // is a file handle in this process, not a socket that may have died,
         // and the ping is a round trip to its worker thread on every query.
-        let path = (!in_memory).then(|| options.get_filename().to_path_buf());
         let write = SqlitePoolOptions::new()
             .test_before_acquire(false)
             .max_connections(1)

@@ -93,7 +93,7 @@ impl PointReaders {
 fn read_rows(db: &Connection<'_>, labels: &[i64], primitives: &[i64]) -> super::StoreResult<PointRows> {
     let mut out: PointRows = (Vec::with_capacity(labels.len()), Vec::with_capacity(primitives.len()));
     if !labels.is_empty() {
-        let mut rows = db.query(c"SELECT label FROM maneuvers WHERE id = ?1")?;
+        let mut rows = db.cached(c"SELECT label FROM maneuvers WHERE id = ?1")?;
         for &id in labels {
             rows.reset()?;
             rows.bind_i64(1, id)?;
@@ -106,7 +106,7 @@ fn read_rows(db: &Connection<'_>, labels: &[i64], primitives: &[i64]) -> super::
     }
     if !primitives.is_empty() {
         // The export's columns, so its decoder reads them.
-        let mut rows = db.query(
+        let mut rows = db.cached(
             c"SELECT maneuver_id, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits \
               FROM primitives WHERE id = ?1",
         )?;

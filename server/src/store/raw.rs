@@ -18,6 +18,7 @@ use super::{StoreError, StoreResult};
 use libsqlite3_sys as ffi;
 use sqlx::pool::PoolConnection;
 use sqlx::Sqlite;
+use std::cell::RefCell;
 use std::ffi::{c_int, CStr, CString};
 use std::marker::PhantomData;
 use std::path::Path;
@@ -86,7 +87,12 @@ where
 /// lock fails at once, and its caller reads through sqlx instead.
 pub(crate) struct OwnedConnection {
     db: NonNull<ffi::sqlite3>,
+    /// Statements prepared once and kept ([`Connection::cached`]); one in
+    /// use is out of the list until its `Rows` is dropped.
+    cache: StatementCache,
 }
+
+type StatementCache = RefCell<Vec<(&'static CStr, NonNull<ffi::sqlite3_stmt>)>>;
 
 // SAFETY: see the type's comment (multi-thread mode, one user at a time).
 unsafe impl Send for OwnedConnection {}
@@ -103,7 +109,10 @@ impl OwnedConnection {
         // failure, when it is closed below); no VFS name.
         let rc = unsafe { ffi::sqlite3_open_v2(name.as_ptr(), &mut db, flags, std::ptr::null()) };
         let db = NonNull::new(db).ok_or_else(|| StoreError::Sqlite("SQLite could not allocate a handle".into()))?;
-        let owned = OwnedConnection { db };
+        let owned = OwnedConnection {
+            db,
+            cache: RefCell::new(Vec::new()),
+        };
         if rc != ffi::SQLITE_OK {
             let sql = c"-- open";
             return Err(owned
@@ -119,6 +128,7 @@ impl OwnedConnection {
     pub fn connection(&self) -> Connection<'_> {
         Connection {
             db: self.db,
+            cache: Some(&self.cache),
             _locked: PhantomData,
         }
     }
@@ -126,9 +136,13 @@ impl OwnedConnection {
 
 impl Drop for OwnedConnection {
     fn drop(&mut self) {
-        // SAFETY: ours, closed once; every statement was finalized with the
-        // `Rows` that borrowed the connection.
+        // SAFETY: ours, closed once, after its cached statements (no `Rows`
+        // borrows the handle any more: they borrow `self`); every other
+        // statement was finalized with the `Rows` that borrowed the connection.
         unsafe {
+            for (_, stmt) in self.cache.get_mut().drain(..) {
+                ffi::sqlite3_finalize(stmt.as_ptr());
+            }
             ffi::sqlite3_close(self.db.as_ptr());
         }
     }
@@ -137,6 +151,8 @@ impl Drop for OwnedConnection {
 /// An open database handle, valid while the sqlx lock it came from is held.
 pub(crate) struct Connection<'l> {
     db: NonNull<ffi::sqlite3>,
+    /// An owned handle's kept statements; sqlx's handles keep none.
+    cache: Option<&'l StatementCache>,
     _locked: PhantomData<&'l mut ()>,
 }
 
@@ -145,6 +161,7 @@ impl<'l> Connection<'l> {
     fn of(locked: &'l mut sqlx::sqlite::LockedSqliteHandle<'_>) -> Self {
         Connection {
             db: locked.as_raw_handle(),
+            cache: None,
             _locked: PhantomData,
         }
     }
@@ -178,7 +195,35 @@ impl<'l> Connection<'l> {
             stmt,
             connection: self,
             sql,
+            kept: false,
         })
+    }
+
+    /// [`Connection::query`], but on an owned handle the statement is
+    /// prepared once and kept for the next call (reset, its binds cleared),
+    /// so a query made on every lookup is not compiled every time.
+    pub fn cached(&self, sql: &'static CStr) -> StoreResult<Rows<'_>> {
+        let Some(cache) = self.cache else {
+            return self.query(sql);
+        };
+        let kept = {
+            let mut cache = cache.borrow_mut();
+            let at = cache.iter().position(|(s, _)| *s == sql);
+            at.map(|at| cache.swap_remove(at).1)
+        };
+        match kept {
+            Some(stmt) => Ok(Rows {
+                stmt,
+                connection: self,
+                sql,
+                kept: true,
+            }),
+            None => {
+                let mut rows = self.query(sql)?;
+                rows.kept = true;
+                Ok(rows)
+            }
+        }
     }
 
     /// The rowid of the last row this connection inserted.
@@ -207,6 +252,8 @@ pub(crate) struct Rows<'c> {
     stmt: NonNull<ffi::sqlite3_stmt>,
     connection: &'c Connection<'c>,
     sql: &'static CStr,
+    /// Goes back to the connection's kept statements when dropped (`cached`).
+    kept: bool,
 }
 
 impl Rows<'_> {
@@ -270,6 +317,16 @@ impl Rows<'_> {
 
 impl Drop for Rows<'_> {
     fn drop(&mut self) {
+        if let (true, Some(cache)) = (self.kept, self.connection.cache) {
+            // SAFETY: the statement is live; reset ends its read (so it holds
+            // no lock while kept) and the binds are cleared for the next user.
+            unsafe {
+                ffi::sqlite3_reset(self.stmt.as_ptr());
+                ffi::sqlite3_clear_bindings(self.stmt.as_ptr());
+            }
+            cache.borrow_mut().push((self.sql, self.stmt));
+            return;
+        }
         // SAFETY: finalized once, here; its result repeats the last step's error.
         unsafe {
             ffi::sqlite3_finalize(self.stmt.as_ptr());

@@ -277,6 +277,13 @@ async fn inline_point_reads_give_the_pools_rows_or_leave_the_read_to_it() {
     assert_eq!(read.len(), 4);
     assert_eq!(read, pooled);
 
+    // Again on the same handle and its kept statements, other ids.
+    let (later, read_later) = store
+        .details_now(&maneuvers[1..], &primitives[..1])
+        .expect("read inline again");
+    assert_eq!(later, labels[1..]);
+    assert_eq!(read_later, read[..1]);
+
     assert!(
         store.details_now(&imported.ids, &[]).is_none(),
         "40 ids are more than an answer names"
