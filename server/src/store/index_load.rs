@@ -1,8 +1,8 @@
 //! What the in-memory index is built from at start: every maneuver's id,
 //! state and nominal duration with its actions' ids, durations, Q and
-//! visits, read from one snapshot through SQLite's C API (`raw`: sqlx's
-//! per-row cost made this 10–16 s at a million maneuvers). Labels and
-//! profiles are left in the store (the index answers by id).
+//! visits, the two tables read at once through SQLite's C API (`raw`:
+//! sqlx's per-row cost made this 10–16 s at a million maneuvers). Labels
+//! and profiles are left in the store (the index answers by id).
 
 use super::raw::{read_in_snapshot, Connection};
 use super::rows::shape_from_bytes;
@@ -13,28 +13,38 @@ use swoop_core::maneuver::ManeuverState;
 impl Store {
     /// Every maneuver as the index takes it (`IndexedManeuver::without_details`), by id,
     /// its actions by ordinal.
+    ///
+    /// The two tables are read at once, each in its own snapshot on its own
+    /// connection and blocking thread (the start's load is most of its
+    /// wait). Two snapshots give one library because a maneuver and its
+    /// primitives are only ever written and deleted together under the
+    /// application's library write lock, which every caller holds or comes
+    /// before (the start); what may land between the reads is a Q update,
+    /// which changes a primitive's numbers only.
     pub async fn load_for_index(&self) -> StoreResult<Vec<IndexedManeuver>> {
-        let conn = self.read.acquire().await?;
-        read_in_snapshot(conn, |db| {
-            let mut out = maneuvers(db)?;
-            // Table order is the order primitives were written, maneuver by
-            // maneuver and by ordinal, unless a maneuver got an action later:
-            // then read again in the unique index's order (slower: it visits
-            // the table out of order).
-            if !attach_actions(
-                db,
-                &mut out,
-                c"SELECT id, maneuver_id, ordinal, duration_s, q, visits FROM primitives",
-            )? {
-                out.iter_mut().for_each(|m| m.actions.clear());
-                let sorted = c"SELECT id, maneuver_id, ordinal, duration_s, q, visits FROM primitives \
-                               ORDER BY maneuver_id, ordinal";
-                attach_actions(db, &mut out, sorted)?;
-            }
-            Ok(out)
-        })
-        .await
+        let (for_maneuvers, for_actions) = (self.read.acquire().await?, self.read.acquire().await?);
+        let (mut out, mut actions) = tokio::try_join!(
+            read_in_snapshot(for_maneuvers, maneuvers),
+            read_in_snapshot(for_actions, actions),
+        )?;
+        // Table order is the order primitives were written, maneuver by
+        // maneuver and by ordinal, unless a maneuver got an action later.
+        if !actions.is_sorted_by_key(|a| (a.maneuver_id, a.ordinal)) {
+            actions.sort_unstable_by_key(|a| (a.maneuver_id, a.ordinal));
+        }
+        attach(&mut out, actions)?;
+        Ok(out)
     }
+}
+
+/// A primitive as the index needs it, with its place: whose and which.
+struct ActionRow {
+    maneuver_id: i64,
+    ordinal: i64,
+    id: i64,
+    duration_s: f64,
+    q: f64,
+    visits: u64,
 }
 
 fn maneuvers(db: &Connection<'_>) -> StoreResult<Vec<IndexedManeuver>> {
@@ -55,33 +65,37 @@ fn maneuvers(db: &Connection<'_>) -> StoreResult<Vec<IndexedManeuver>> {
     Ok(out)
 }
 
-/// Gives each maneuver of `out` (sorted by id) the primitives `sql` reads;
-/// false, leaving the work unfinished, if a maneuver's rows come out of
-/// ordinal order.
-fn attach_actions(db: &Connection<'_>, out: &mut [IndexedManeuver], sql: &'static std::ffi::CStr) -> StoreResult<bool> {
-    let mut last_ordinal = vec![i64::MIN; out.len()];
-    let mut rows = db.query(sql)?;
-    // Rows mostly come maneuver by maneuver: try where the last one went first.
-    let mut at = 0;
+/// Every primitive, in table order.
+fn actions(db: &Connection<'_>) -> StoreResult<Vec<ActionRow>> {
+    let mut out = Vec::new();
+    let mut rows = db.query(c"SELECT id, maneuver_id, ordinal, duration_s, q, visits FROM primitives")?;
     while let Some(row) = rows.next()? {
-        let id = row.i64(0, "primitives.id")?;
-        let maneuver_id = row.i64(1, "primitives.maneuver_id")?;
-        let ordinal = row.i64(2, "primitives.ordinal")?;
-        if out.get(at).is_none_or(|m| m.id != maneuver_id) {
-            at = out
-                .binary_search_by_key(&maneuver_id, |m| m.id)
-                .map_err(|_| StoreError::Corrupt(format!("primitive {id} belongs to no maneuver ({maneuver_id})")))?;
-        }
-        if ordinal <= last_ordinal[at] {
-            return Ok(false);
-        }
-        last_ordinal[at] = ordinal;
-        out[at].actions.push(IndexedAction::without_profiles(
-            id,
-            row.f64(3, "primitives.duration_s")?,
-            row.f64(4, "primitives.q")?,
-            row.i64(5, "primitives.visits")? as u64,
-        ));
+        out.push(ActionRow {
+            id: row.i64(0, "primitives.id")?,
+            maneuver_id: row.i64(1, "primitives.maneuver_id")?,
+            ordinal: row.i64(2, "primitives.ordinal")?,
+            duration_s: row.f64(3, "primitives.duration_s")?,
+            q: row.f64(4, "primitives.q")?,
+            visits: row.i64(5, "primitives.visits")? as u64,
+        });
     }
-    Ok(true)
+    Ok(out)
+}
+
+/// Gives each maneuver of `out` (sorted by id) its actions (sorted by
+/// maneuver and ordinal).
+fn attach(out: &mut [IndexedManeuver], actions: Vec<ActionRow>) -> StoreResult<()> {
+    // Actions come maneuver by maneuver: try where the last one went first.
+    let mut at = 0;
+    for a in actions {
+        if out.get(at).is_none_or(|m| m.id != a.maneuver_id) {
+            at = out.binary_search_by_key(&a.maneuver_id, |m| m.id).map_err(|_| {
+                StoreError::Corrupt(format!("primitive {} belongs to no maneuver ({})", a.id, a.maneuver_id))
+            })?;
+        }
+        out[at]
+            .actions
+            .push(IndexedAction::without_profiles(a.id, a.duration_s, a.q, a.visits));
+    }
+    Ok(())
 }
