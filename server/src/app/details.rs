@@ -102,14 +102,14 @@ impl App {
         let (labels, primitives) = match self.store.details_now(&want_labels, &want_primitives) {
             Some(rows) => rows,
             None => {
-                let labels = match want_labels.is_empty() {
-                    true => Vec::new(),
-                    false => self.store.labels(&want_labels).await?,
-                };
-                let primitives = match want_primitives.is_empty() {
-                    true => Vec::new(),
-                    false => self.store.primitives(&want_primitives).await?,
-                };
+                let mut labels = Vec::new();
+                if !want_labels.is_empty() {
+                    labels = self.store.labels(&want_labels).await?;
+                }
+                let mut primitives = Vec::new();
+                if !want_primitives.is_empty() {
+                    primitives = self.store.primitives(&want_primitives).await?;
+                }
                 (labels, primitives)
             }
         };

@@ -614,35 +614,31 @@ pub fn required<T>(field: &str, v: Option<T>) -> AppResult<T> {
 
 impl StateInput {
     pub fn parse(&self, field: &str) -> AppResult<ManeuverState> {
-        if speed_ok(self.entry_speed_mps)
+        let valid = speed_ok(self.entry_speed_mps)
             && self.shape_m.len() == SHAPE_POINTS
-            && self.shape_m.iter().all(|p| point_ok(*p))
-        {
-            let mut shape_m = [Vector3::zeros(); SHAPE_POINTS];
-            for (s, p) in shape_m.iter_mut().zip(&self.shape_m) {
-                *s = Vector3::new(p[0], p[1], p[2]);
+            && self.shape_m.iter().all(|p| point_ok(*p));
+        if !valid {
+            // The named checks, for the refusal's message.
+            entry_speed(&format!("{field}.entry_speed_mps"), self.entry_speed_mps)?;
+            if self.shape_m.len() != SHAPE_POINTS {
+                return Err(AppError::invalid(
+                    format!("{field}.shape_m"),
+                    format!(
+                        "needs exactly {SHAPE_POINTS} control points, got {}",
+                        self.shape_m.len()
+                    ),
+                ));
             }
-            return Ok(ManeuverState {
-                entry_speed_mps: self.entry_speed_mps,
-                shape_m,
-            });
-        }
-        let u = entry_speed(&format!("{field}.entry_speed_mps"), self.entry_speed_mps)?;
-        if self.shape_m.len() != SHAPE_POINTS {
-            return Err(AppError::invalid(
-                format!("{field}.shape_m"),
-                format!(
-                    "needs exactly {SHAPE_POINTS} control points, got {}",
-                    self.shape_m.len()
-                ),
-            ));
+            for (i, p) in self.shape_m.iter().enumerate() {
+                vec3(&format!("{field}.shape_m[{i}]"), *p)?;
+            }
         }
         let mut shape_m = [Vector3::zeros(); SHAPE_POINTS];
-        for (i, (s, p)) in shape_m.iter_mut().zip(&self.shape_m).enumerate() {
-            *s = vec3(&format!("{field}.shape_m[{i}]"), *p)?;
+        for (s, p) in shape_m.iter_mut().zip(&self.shape_m) {
+            *s = Vector3::new(p[0], p[1], p[2]);
         }
         Ok(ManeuverState {
-            entry_speed_mps: u,
+            entry_speed_mps: self.entry_speed_mps,
             shape_m,
         })
     }

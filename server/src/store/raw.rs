@@ -80,8 +80,8 @@ where
     }
 }
 
-/// A read-only handle opened here, not by sqlx: the inline point reads
-/// own (`point_reads`). Opened in SQLite's multi-thread mode, so it may move
+/// A read-only handle opened here rather than by sqlx, for the inline
+/// point reads (`point_reads`). Opened in SQLite's multi-thread mode, so it may move
 /// between threads as long as one uses it at a time, which owning it (or
 /// `&mut` to it) guarantees. No busy timeout: a read that would wait for a
 /// lock fails at once, and its caller reads through sqlx instead.
@@ -148,7 +148,8 @@ impl Drop for OwnedConnection {
     }
 }
 
-/// An open database handle, valid while the sqlx lock it came from is held.
+/// An open database handle, valid while the sqlx lock it came from is held
+/// or the [`OwnedConnection`] it borrows lives.
 pub(crate) struct Connection<'l> {
     db: NonNull<ffi::sqlite3>,
     /// An owned handle's kept statements; sqlx's handles keep none.
