@@ -4,6 +4,7 @@
 use crate::auth::KeySource;
 use crate::limits::{BodyLimits, Limits};
 use crate::server::{ServerConfig, TlsFiles};
+use crate::training::duty::DEFAULT_DUTY;
 use anyhow::{bail, Context};
 use clap::Parser;
 use serde::Deserialize;
@@ -32,9 +33,12 @@ pub struct Args {
     /// Training workers (jobs learned at once).
     #[arg(long, env = "SWOOP_WORKERS")]
     pub workers: Option<usize>,
-    /// Maneuvers of one job learned in parallel (0: the cores divided among the workers).
+    /// Maneuvers of one job learned in parallel (0: the cores but one, divided among the workers).
     #[arg(long, env = "SWOOP_JOB_THREADS")]
     pub job_threads: Option<usize>,
+    /// Share of a core each training thread may use while vehicles ask for lookups or plans (0 < share ≤ 1; 1: no pacing).
+    #[arg(long, env = "SWOOP_TRAINING_DUTY")]
+    pub training_duty: Option<f64>,
     /// Training-job lease in seconds: how soon a job whose worker died is taken over.
     #[arg(long, env = "SWOOP_LEASE_S")]
     pub lease_s: Option<f64>,
@@ -100,6 +104,7 @@ struct FileSettings {
     http_addr: Option<SocketAddr>,
     workers: Option<usize>,
     job_threads: Option<usize>,
+    training_duty: Option<f64>,
     lease_s: Option<f64>,
     log_format: Option<String>,
     /// Read by `KeySource` (here so `deny_unknown_fields` accepts the table).
@@ -169,6 +174,10 @@ impl Args {
         let job_threads = self.job_threads.or(file.job_threads).unwrap_or(0);
         if job_threads > 256 {
             bail!("job_threads must be at most 256, got {job_threads}");
+        }
+        let training_duty = self.training_duty.or(file.training_duty).unwrap_or(DEFAULT_DUTY);
+        if !(training_duty > 0.0 && training_duty <= 1.0) {
+            bail!("training_duty must be in (0, 1] (a share of a core), got {training_duty}");
         }
         let lease_s = self.lease_s.or(file.lease_s).unwrap_or(15.0);
         if !(lease_s.is_finite() && (0.5..=3600.0).contains(&lease_s)) {
@@ -274,6 +283,7 @@ impl Args {
                 workers,
                 lease: Duration::from_secs_f64(lease_s),
                 threads_per_job: job_threads,
+                training_duty,
                 keys,
                 metrics_requires_key: self.metrics_requires_key || file.metrics_requires_key.unwrap_or(false),
                 insecure: self.insecure || file.insecure.unwrap_or(false),
@@ -283,5 +293,28 @@ impl Args {
             },
             json_logs: log_format == "json",
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn resolve(args: &[&str]) -> anyhow::Result<Settings> {
+        Args::try_parse_from(std::iter::once("swoop-server").chain(args.iter().copied()))?.resolve()
+    }
+
+    #[test]
+    fn the_training_duty_is_a_share_of_a_core() {
+        let duty = |args: &[&str]| resolve(args).map(|s| s.server.training_duty);
+        assert_eq!(duty(&[]).unwrap(), DEFAULT_DUTY);
+        assert_eq!(duty(&["--training-duty", "1"]).unwrap(), 1.0);
+        assert_eq!(duty(&["--training-duty", "0.05"]).unwrap(), 0.05);
+        for bad in ["0", "-0.5", "1.5", "NaN", "inf"] {
+            let message = duty(&[&format!("--training-duty={bad}")]).unwrap_err().to_string();
+            assert!(message.contains("training_duty must be in (0, 1]"), "{bad}: {message}");
+        }
+        let message = duty(&["--training-duty", "a lot"]).unwrap_err().to_string();
+        assert!(message.contains("--training-duty"), "{message}");
     }
 }

@@ -7,6 +7,7 @@ use crate::limits::Limits;
 use crate::metrics::Metrics;
 use crate::net::{self, Connections, Listening};
 use crate::store::Store;
+use crate::training::duty::DEFAULT_DUTY;
 use crate::training::{spawn_workers, WorkerConfig, Workers};
 use anyhow::{bail, Context};
 use axum::http::HeaderValue;
@@ -33,8 +34,10 @@ pub struct ServerConfig {
     pub workers: usize,
     pub lease: Duration,
     /// Maneuvers of one job learned in parallel; 0 means the machine's
-    /// cores divided among the workers.
+    /// cores but one (kept for serving) divided among the workers.
     pub threads_per_job: usize,
+    /// Share of a core each training thread may use while vehicles ask (`training::duty`).
+    pub training_duty: f64,
     /// Where the API keys come from (none: authentication off).
     pub keys: KeySource,
     /// `/metrics` needs a `reader` key.
@@ -60,6 +63,7 @@ impl ServerConfig {
             workers: 1,
             lease: Duration::from_secs(15),
             threads_per_job: 0,
+            training_duty: DEFAULT_DUTY,
             keys: KeySource::default(),
             metrics_requires_key: false,
             insecure: false,
@@ -86,6 +90,13 @@ pub struct RunningServer {
 
 /// With no keys, only loopback (or `--insecure`): otherwise anyone who
 /// reaches the port could wipe the library.
+/// Training threads per job when the configuration leaves it to the
+/// machine: its cores but one, which serving keeps, divided among the
+/// workers; at least one each.
+fn default_threads_per_job(cores: usize, workers: usize) -> usize {
+    (cores.saturating_sub(1) / workers.max(1)).max(1)
+}
+
 fn check_exposure(config: &ServerConfig, authority: &Authority) -> anyhow::Result<()> {
     if authority.enabled() {
         return Ok(());
@@ -166,12 +177,13 @@ pub async fn start(config: ServerConfig) -> anyhow::Result<RunningServer> {
             workers: config.workers,
             lease: config.lease,
             threads_per_job: match config.threads_per_job {
-                0 => {
-                    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-                    (cores / config.workers.max(1)).max(1)
-                }
+                0 => default_threads_per_job(
+                    std::thread::available_parallelism().map_or(1, |n| n.get()),
+                    config.workers,
+                ),
                 n => n,
             },
+            training_duty: config.training_duty,
         },
     );
     tracing::info!(
@@ -215,5 +227,19 @@ impl RunningServer {
         http.context("HTTP server task")?;
         tracing::info!("stopped");
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn training_leaves_a_core_to_serving() {
+        assert_eq!(default_threads_per_job(1, 1), 1);
+        assert_eq!(default_threads_per_job(2, 1), 1);
+        assert_eq!(default_threads_per_job(8, 1), 7);
+        assert_eq!(default_threads_per_job(8, 2), 3);
+        assert_eq!(default_threads_per_job(2, 4), 1, "every worker gets a thread");
     }
 }

@@ -19,4 +19,6 @@ pub use episode::{attitude_for, entry_state, run_episode, EpisodeConfig};
 pub use refine::{refine_prior, refined_priors, RefineConfig};
 pub use reward::{Bounds, EpisodeMeasure, Reward, RewardSpec, BEST, PUNISHMENT};
 pub use sampler::{flatness_prior, flatness_profiles, fresh_action, perturb, SamplerConfig};
-pub use trainer::{continue_learning, continue_learning_until, learn_maneuver, learn_maneuver_until, LearningConfig};
+pub use trainer::{
+    continue_learning, continue_learning_until, learn_maneuver, learn_maneuver_until, EpisodeGate, LearningConfig,
+};

@@ -15,6 +15,19 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// Asked before each episode whether learning goes on. It may block: a
+/// caller that shares the CPU with other work paces learning here.
+pub trait EpisodeGate {
+    fn proceed(&self) -> bool;
+}
+
+/// A stop flag: learning goes on until it is set.
+impl EpisodeGate for AtomicBool {
+    fn proceed(&self) -> bool {
+        !self.load(Ordering::Relaxed)
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearningConfig {
     /// Episodes per maneuver (paper V-A: 200).
@@ -57,7 +70,7 @@ pub fn learn_maneuver(
         .expect("learning that is never stopped finishes")
 }
 
-/// `learn_maneuver`, giving up between episodes once `stop` is set (a
+/// `learn_maneuver`, giving up between episodes once `gate` says so (a
 /// canceled job): `None` then, since a partly learned maneuver is not the
 /// seed's result.
 pub fn learn_maneuver_until(
@@ -66,7 +79,7 @@ pub fn learn_maneuver_until(
     label: &str,
     config: &LearningConfig,
     seed: u64,
-    stop: &AtomicBool,
+    gate: &(impl EpisodeGate + ?Sized),
 ) -> Option<LearnedManeuver> {
     let mut learned = LearnedManeuver {
         label: label.to_string(),
@@ -74,7 +87,7 @@ pub fn learn_maneuver_until(
         nominal_duration_s: maneuver.nominal_duration_s,
         actions: Vec::new(),
     };
-    continue_learning_until(quad, maneuver, &mut learned, config, seed, stop).then_some(learned)
+    continue_learning_until(quad, maneuver, &mut learned, config, seed, gate).then_some(learned)
 }
 
 /// More episodes on an already learned maneuver (incremental: Q values and
@@ -89,7 +102,7 @@ pub fn continue_learning(
     continue_learning_until(quad, maneuver, learned, config, seed, &AtomicBool::new(false));
 }
 
-/// `continue_learning` that checks `stop` before each episode; returns
+/// `continue_learning` that asks `gate` before each episode; returns
 /// whether every iteration ran.
 pub fn continue_learning_until(
     quad: &Quadrotor,
@@ -97,7 +110,7 @@ pub fn continue_learning_until(
     learned: &mut LearnedManeuver,
     config: &LearningConfig,
     seed: u64,
-    stop: &AtomicBool,
+    gate: &(impl EpisodeGate + ?Sized),
 ) -> bool {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Until some action earns a positive Q, exploration climbs from the action
@@ -111,7 +124,7 @@ pub fn continue_learning_until(
     ladder.retain(|p| !learned.actions.iter().any(|a| &a.primitive == p));
     ladder.reverse();
     for _ in 0..config.iterations {
-        if stop.load(Ordering::Relaxed) {
+        if !gate.proceed() {
             return false;
         }
         let best = learned.best();

@@ -44,6 +44,7 @@ pub struct ImportSummary {
 
 impl App {
     pub async fn lookup(&self, req: &LookupInput) -> AppResult<LookupAnswer> {
+        self.serving.note_request();
         let state = input::required("state", req.state.as_ref())?.parse("state")?;
         let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
         let alternatives = req.alternatives.unwrap_or(0);
@@ -64,6 +65,7 @@ impl App {
     /// Many states at once: the lookups run on the blocking pool (a 10,000-
     /// state batch is milliseconds of CPU the async threads must not spend).
     pub async fn batch_lookup(self: &Arc<Self>, req: &BatchLookupInput) -> AppResult<Vec<LookupAnswer>> {
+        self.serving.note_request();
         if req.states.is_empty() {
             return Err(AppError::invalid("states", "needs at least one state"));
         }

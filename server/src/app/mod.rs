@@ -12,6 +12,7 @@ mod jobs;
 mod library;
 mod planner;
 mod saturation;
+pub mod serving;
 
 pub use error::{AppError, AppResult};
 pub use export::{ExportChunk, ExportTotals};
@@ -61,6 +62,8 @@ pub struct App {
     pub saturation: Arc<saturation::Saturation>,
     /// Labels and primitives answers name (the index holds neither).
     pub details: details::Details,
+    /// When a vehicle last asked (a lookup or a plan): training steps aside while they do.
+    pub serving: Arc<serving::ServingActivity>,
 }
 
 /// The granularity of `App::plan_voxels`.
@@ -119,6 +122,7 @@ impl App {
             plan_voxels: Arc::new(Semaphore::new(plan_budget_permits(&limits) as usize)),
             limits: Arc::new(limits),
             details: details::Details::default(),
+            serving: Arc::new(serving::ServingActivity::new()),
         }))
     }
 

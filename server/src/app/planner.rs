@@ -144,6 +144,7 @@ pub fn world_course(w: &WorldInput, start: Vector3<f64>, goal: Vector3<f64>) -> 
 
 impl App {
     pub async fn plan(self: &Arc<Self>, req: PlanInput) -> AppResult<PlanAnswer> {
+        self.serving.note_request();
         let closure = ClosureInput::parse(req.closure.as_ref(), "closure")?;
         let start = req.start_m.map(|p| vec3("start_m", p)).transpose()?;
         let goal = req.goal_m.map(|p| vec3("goal_m", p)).transpose()?;

@@ -4,6 +4,7 @@
 //! pool lookups use), one maneuver at a time, each result written with the
 //! job's progress in one transaction.
 
+pub mod duty;
 mod low_priority;
 mod set;
 mod worker;

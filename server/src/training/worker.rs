@@ -1,5 +1,6 @@
 //! The worker loop: claim, hold the lease, learn item by item, finish.
 
+use super::duty::DutyGate;
 use super::low_priority;
 use super::set::{first_pass, later_pass, learning_config};
 use crate::app::App;
@@ -38,6 +39,8 @@ pub struct WorkerConfig {
     pub lease: Duration,
     /// Maneuvers of one job learned at once (each on its own blocking thread).
     pub threads_per_job: usize,
+    /// The share of a core each of those threads may use while vehicles ask (`duty`).
+    pub training_duty: f64,
 }
 
 /// The running workers; `shutdown` asks them to stop after their current
@@ -66,6 +69,7 @@ pub fn spawn_workers(app: Arc<App>, config: WorkerConfig) -> Workers {
                 owner: format!("worker-{instance}-{i}"),
                 lease: config.lease,
                 threads_per_job: config.threads_per_job.max(1),
+                training_duty: config.training_duty,
                 stop: stop.subscribe(),
             };
             tokio::spawn(worker.run())
@@ -79,6 +83,7 @@ struct Worker {
     owner: String,
     lease: Duration,
     threads_per_job: usize,
+    training_duty: f64,
     stop: watch::Receiver<bool>,
 }
 
@@ -234,8 +239,8 @@ impl Worker {
                     let (label, maneuver) = &items[i];
                     let (q, m, l, c) = (Arc::clone(&quad), maneuver.clone(), label.clone(), Arc::clone(&config));
                     let seed = maneuver_seed(run_seed, i);
-                    let stop = Arc::clone(&abandon);
-                    let handle = low_priority::spawn(move || learn_maneuver_until(&q, &m, &l, &c, seed, &stop))?;
+                    let gate = DutyGate::new(Arc::clone(&abandon), Arc::clone(&self.app.serving), self.training_duty);
+                    let handle = low_priority::spawn(move || learn_maneuver_until(&q, &m, &l, &c, seed, &gate))?;
                     running.push_back((offset + i as u32, handle));
                 }
                 let Some((item, handle)) = running.pop_front() else {
