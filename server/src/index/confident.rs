@@ -87,10 +87,22 @@ impl Ord for Pending {
     }
 }
 
-/// The best `limit` ε-close eligible actions of the segments' trees, best
-/// first; and the nearest of the states whose distance the search computed
-/// (a head start for the nearest-state search when nothing is close).
-pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize) -> (Vec<Chosen>, Option<Found>) {
+/// What the branch and bound found, and what it left for the nearest-state search.
+pub(crate) struct Searched {
+    /// The best `limit` ε-close eligible actions, best first.
+    pub chosen: Vec<Chosen>,
+    /// The nearest of the states whose distance the search computed.
+    pub nearest: Option<Found>,
+    /// Per segment, the tree nodes it did not open (pruned, or left on the
+    /// heap) and the leaves it searched for close states only: disjoint
+    /// subtrees that together hold every entry of the segment's tree, so
+    /// the nearest-state search needs to start from nothing else.
+    pub unopened: Vec<Vec<u32>>,
+}
+
+/// The best `limit` ε-close eligible actions of the segments' trees, and
+/// what the search leaves for the nearest-state search (see [`Searched`]).
+pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize) -> Searched {
     let kind = Kind::of(query.closure);
     let mut best = Best {
         limit,
@@ -98,8 +110,9 @@ pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize)
     };
     let prepared: Vec<_> = segments.iter().map(|s| s.prepare(query)).collect();
     let mut nearest: Option<Found> = None;
+    let mut unopened: Vec<Vec<u32>> = vec![Vec::new(); segments.len()];
     let mut heap = BinaryHeap::new();
-    let push = |heap: &mut BinaryHeap<Pending>, best: &Best, segment: usize, node: u32| {
+    let push = |heap: &mut BinaryHeap<Pending>, unopened: &mut [Vec<u32>], best: &Best, segment: usize, node: u32| {
         let s = &segments[segment];
         let q = s.node_q(node, kind);
         if best.wants(q) && s.may_be_close(query, &prepared[segment], node) {
@@ -108,26 +121,30 @@ pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize)
                 segment: segment as u32,
                 node,
             });
+        } else {
+            unopened[segment].push(node);
         }
     };
     for (i, s) in segments.iter().enumerate() {
         if s.tree_len() > 0 {
-            push(&mut heap, &best, i, 0);
+            push(&mut heap, &mut unopened, &best, i, 0);
         }
     }
     while let Some(Pending { q, segment, node }) = heap.pop() {
         if !best.wants(q) {
             // The heap's largest bound cannot enter: neither can any other.
+            unopened[segment as usize].push(node);
             break;
         }
         let s = &segments[segment as usize];
         match s.children(node) {
             Some(children) => {
                 for child in children {
-                    push(&mut heap, &best, segment as usize, child);
+                    push(&mut heap, &mut unopened, &best, segment as usize, child);
                 }
             }
             None => {
+                unopened[segment as usize].push(node);
                 // The floor only rises during the leaf, so the one read here
                 // prunes a little less than it could, never too much.
                 let floor = best.floor();
@@ -151,5 +168,12 @@ pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize)
             }
         }
     }
-    (best.chosen, nearest)
+    for Pending { segment, node, .. } in heap {
+        unopened[segment as usize].push(node);
+    }
+    Searched {
+        chosen: best.chosen,
+        nearest,
+        unopened,
+    }
 }

@@ -16,7 +16,7 @@
 //! turns boxes and points into lower bounds of their distance. Two queries:
 //! - [`KdTree::within`]: every point with |Δu| ≤ max_du and bound ≤ max_d,
 //!   for ε-close candidates;
-//! - [`KdTree::best_first`]: points in increasing order of their nodes'
+//! - [`KdTree::best_first_from`]: points in increasing order of their nodes'
 //!   bounds, while a caller-maintained best distance allows, for the nearest
 //!   state.
 //!
@@ -271,22 +271,30 @@ impl KdTree {
         }
     }
 
-    /// Best-first search: calls `visit(position)` for each point whose bound
-    /// does not exceed the current best distance, nodes in increasing order
-    /// of their bounds, and stops once no remaining node can hold a point at
-    /// or below it. `visit` returns the new best distance (that of the nearest
-    /// point the caller has found so far). Points exactly at the best
-    /// distance are visited, so callers can break ties.
-    pub fn best_first(&self, bound: &impl LowerBound, best_m: f64, mut visit: impl FnMut(usize) -> f64) {
-        if self.nodes.is_empty() {
-            return;
-        }
+    /// Best-first search over the points under the nodes `starts` (`[0]`,
+    /// the root, for all; disjoint subtrees, or a point is visited twice):
+    /// calls `visit(position)` for each point whose bound does not exceed the
+    /// current best distance, nodes in increasing order of their bounds, and
+    /// stops once no remaining node can hold a point at or below it. `visit`
+    /// returns the new best distance (that of the nearest point the caller
+    /// has found so far). Points exactly at the best distance are visited,
+    /// so callers can break ties.
+    pub fn best_first_from(
+        &self,
+        bound: &impl LowerBound,
+        best_m: f64,
+        starts: &[u32],
+        mut visit: impl FnMut(usize) -> f64,
+    ) {
         let mut best_m = best_m;
-        let mut heap = BinaryHeap::new();
-        heap.push(Pending {
-            bound_m: self.nodes[0].bound(bound),
-            node: 0,
-        });
+        let mut heap: BinaryHeap<Pending> = starts
+            .iter()
+            .map(|&node| Pending {
+                bound_m: self.nodes[node as usize].bound(bound),
+                node,
+            })
+            .filter(|p| p.bound_m.partial_cmp(&best_m) != Some(Ordering::Greater))
+            .collect();
         while let Some(Pending { bound_m, node }) = heap.pop() {
             if bound_m > best_m {
                 break;
@@ -643,12 +651,29 @@ mod tests {
                         best.0
                     };
                     if shrunk {
-                        tree.best_first(&Shrunk(qc), f64::INFINITY, &mut offer);
+                        tree.best_first_from(&Shrunk(qc), f64::INFINITY, &[0], &mut offer);
                     } else {
-                        tree.best_first(&CentroidDistance(qc), f64::INFINITY, &mut offer);
+                        tree.best_first_from(&CentroidDistance(qc), f64::INFINITY, &[0], &mut offer);
                     }
                     assert_eq!(best, expected);
                 }
+                // From disjoint subtrees that cover the tree (the root's
+                // children, or a leaf's root path's siblings), the same.
+                let mut starts = Vec::new();
+                let mut node = 0;
+                while let Some([left, right]) = tree.children(node) {
+                    starts.push(right);
+                    node = left;
+                }
+                starts.push(node);
+                let mut best = (f64::INFINITY, usize::MAX);
+                tree.best_first_from(&CentroidDistance(qc), f64::INFINITY, &starts, |p| {
+                    if (dist(p), p) < best {
+                        best = (dist(p), p);
+                    }
+                    best.0
+                });
+                assert_eq!(best, expected, "from {starts:?}");
             }
         }
     }

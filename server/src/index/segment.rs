@@ -302,11 +302,31 @@ impl Segment {
     /// returning false, at the first entry its bounds cannot prove farther
     /// than `stop_within_m`.
     pub fn improve_nearest(&self, query: &Query, best: &mut Option<Found>, stop_within_m: f64) -> bool {
+        if self.tree.len() == 0 {
+            return true;
+        }
+        self.improve_nearest_under(query, best, stop_within_m, &[0])
+    }
+
+    /// [`Segment::improve_nearest`] among the entries under the tree nodes
+    /// `starts` (disjoint subtrees), with no stop: what a branch and bound
+    /// on Q left unopened.
+    pub fn improve_nearest_from(&self, query: &Query, best: &mut Option<Found>, starts: &[u32]) {
+        self.improve_nearest_under(query, best, f64::NEG_INFINITY, starts);
+    }
+
+    fn improve_nearest_under(
+        &self,
+        query: &Query,
+        best: &mut Option<Found>,
+        stop_within_m: f64,
+        starts: &[u32],
+    ) -> bool {
         let prepared = self.prepare(query);
         let best_m = |best: &Option<Found>| best.map_or(f64::INFINITY, |b| b.distance.dlambda_m);
         let start_m = best_m(best);
         let mut stopped = false;
-        self.tree.best_first(&prepared.bound, start_m, |i| {
+        self.tree.best_first_from(&prepared.bound, start_m, starts, |i| {
             let known = best_m(best);
             let bound_m = query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m;
             if bound_m <= stop_within_m {

@@ -151,19 +151,28 @@ impl Snapshot {
                     Beyond::Within(seen) => head_start = seen,
                 }
             }
-            let (chosen, seen) = best_close(&self.segments, &query, alternatives + 1);
+            let searched = best_close(&self.segments, &query, alternatives + 1);
             let seen = match head_start {
-                Some(h) if h.is_nearer_than(&seen) => Some(h),
-                _ => seen,
+                Some(h) if h.is_nearer_than(&searched.nearest) => Some(h),
+                _ => searched.nearest,
             };
-            let mut chosen = chosen.into_iter();
+            let mut chosen = searched.chosen.into_iter();
             return match chosen.next() {
                 Some(first) => {
                     let mut lookup = first.into_lookup();
                     lookup.alternatives = chosen.map(|c| c.into_lookup()).collect();
                     lookup
                 }
-                None => not_confident(self.nearest_from(&query, seen)),
+                // Every stored state lies under a node the search left or in a
+                // leaf it searched for close states only: the nearest-state
+                // search starts from those, not again from the roots.
+                None => {
+                    let mut best = seen;
+                    for (segment, starts) in self.segments.iter().zip(&searched.unopened) {
+                        segment.improve_nearest_from(&query, &mut best, starts);
+                    }
+                    not_confident(best)
+                }
             };
         }
         // Irregular states and NaN Q values have no place in the bounds'
