@@ -6,7 +6,8 @@
 //! thread that used `ran` of CPU since it last went on (its first time: since
 //! it started, which covers the refinement of the priors before the first
 //! episode) sleeps long enough to use at most its duty share of a core; with
-//! no vehicle asking it runs flat out.
+//! no vehicle asking it runs flat out. A job's passes (planning its turns,
+//! flying a course between rounds) are paced the same way by the worker.
 
 use crate::app::serving::ServingActivity;
 use std::cell::Cell;
@@ -108,7 +109,7 @@ impl EpisodeGate for DutyGate {
 
 /// CPU time the calling thread has used; `None` where the clock is missing
 /// (then training is not paced).
-fn thread_cpu_time() -> Option<Duration> {
+pub fn thread_cpu_time() -> Option<Duration> {
     let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `t` is a valid timespec the call writes into; the clock id is a constant.
     let ok = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } == 0;

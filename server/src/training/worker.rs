@@ -1,6 +1,6 @@
 //! The worker loop: claim, hold the lease, learn item by item, finish.
 
-use super::duty::DutyGate;
+use super::duty::{self, DutyGate};
 use super::low_priority;
 use super::set::{first_pass, later_pass, learning_config};
 use crate::app::App;
@@ -184,7 +184,11 @@ impl Worker {
         let store = &self.app.store;
         let spec = job.spec.clone();
         let vehicle = self.app.vehicle.clone();
-        let (ground, first) = blocking(move || first_pass(&spec, &vehicle)).await??;
+        let (planned, cpu) = blocking(move || first_pass(&spec, &vehicle)).await?;
+        let (ground, first) = planned?;
+        if let Some(stop) = self.pace(job.id, lost, cpu).await? {
+            return Ok(stop);
+        }
         let ground = Arc::new(ground);
         let config = Arc::new(learning_config(&job.spec));
         let quad = Arc::new(Quadrotor::new(self.app.vehicle.clone()));
@@ -205,7 +209,11 @@ impl Worker {
                 };
                 let g = Arc::clone(&ground);
                 let c = Arc::clone(&config);
-                items = blocking(move || later_pass(&g, &so_far, &c, pass)).await?;
+                let cpu;
+                (items, cpu) = blocking(move || later_pass(&g, &so_far, &c, pass)).await?;
+                if let Some(stop) = self.pace(job.id, lost, cpu).await? {
+                    return Ok(stop);
+                }
                 if items.is_empty() {
                     break;
                 }
@@ -282,6 +290,26 @@ impl Worker {
         Ok(Outcome::Finished(JobState::Succeeded, String::new()))
     }
 
+    /// After a job's pass took `cpu` on a training thread, the pause its duty
+    /// asks for while vehicles ask (as after an episode, `duty`), watching
+    /// for a cancel, a shutdown or a lost lease every `STOP_POLL`.
+    async fn pace(&self, job_id: i64, lost: &AtomicBool, cpu: Duration) -> Result<Option<Outcome>, String> {
+        if !self.app.serving.active_within(duty::ACTIVE_WINDOW) {
+            return Ok(None);
+        }
+        let until = tokio::time::Instant::now() + duty::pause_for(cpu, self.training_duty);
+        loop {
+            if let Some(stop) = self.interrupted(job_id, lost).await? {
+                return Ok(Some(stop));
+            }
+            let left = until.saturating_duration_since(tokio::time::Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            tokio::time::sleep(left.min(STOP_POLL)).await;
+        }
+    }
+
     /// Between maneuvers: stop for a cancel, a shutdown or a lost lease.
     async fn interrupted(&self, job_id: i64, lost: &AtomicBool) -> Result<Option<Outcome>, String> {
         if lost.load(Ordering::SeqCst) {
@@ -303,8 +331,12 @@ impl Worker {
     }
 }
 
-/// Run CPU work on a training thread (`low_priority`); a panic inside
-/// becomes the job's error.
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, String> {
-    low_priority::join(low_priority::spawn(f)?).await
+/// Run CPU work on a training thread (`low_priority`): its result and the
+/// CPU time it took; a panic inside becomes the job's error.
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<(T, Duration), String> {
+    low_priority::join(low_priority::spawn(move || {
+        let done = f();
+        (done, duty::thread_cpu_time().unwrap_or_default())
+    })?)
+    .await
 }
