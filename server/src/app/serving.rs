@@ -44,6 +44,42 @@ impl Default for ServingActivity {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::app::input::{LookupInput, StateInput};
+    use crate::app::App;
+    use crate::auth::Authority;
+    use crate::limits::Limits;
+    use crate::metrics::Metrics;
+    use crate::store::Store;
+    use std::sync::Arc;
+
+    #[tokio::test]
+    async fn a_lookup_counts_as_a_vehicle_asking_and_a_stats_request_does_not() {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("swoop.db").display());
+        let store = Store::open(&url).await.unwrap();
+        let app = App::new(store, Arc::new(Metrics::new()), Authority::open(), Limits::default())
+            .await
+            .unwrap();
+        let hour = Duration::from_secs(3600);
+        app.stats().await.unwrap();
+        assert!(!app.serving.active_within(hour), "a stats request is not a vehicle's");
+        let lookup = LookupInput {
+            state: Some(StateInput {
+                entry_speed_mps: 3.0,
+                shape_m: vec![
+                    [0.0, 0.0, 0.0],
+                    [1.0, 0.0, 0.0],
+                    [2.0, 0.5, 0.0],
+                    [2.5, 1.5, 0.0],
+                    [2.5, 2.5, 0.0],
+                ],
+            }),
+            closure: None,
+            alternatives: None,
+        };
+        app.lookup(&lookup).await.unwrap();
+        assert!(app.serving.active_within(hour), "a lookup is");
+    }
 
     #[test]
     fn idle_until_a_request_then_active_for_the_window() {
