@@ -214,14 +214,7 @@ impl Snapshot {
     /// The nearest entry by shape distance, first by id on ties, as core's
     /// scan finds it.
     fn nearest(&self, query: &Query) -> Option<Found> {
-        self.nearest_from(query, None)
-    }
-
-    /// [`Snapshot::nearest`], starting from a state already measured (any
-    /// stored state and its true distance: the search then skips every
-    /// state farther than it, and still finds ties by id).
-    fn nearest_from(&self, query: &Query, start: Option<Found>) -> Option<Found> {
-        let mut best = start;
+        let mut best = None;
         for segment in &self.segments {
             segment.improve_nearest(query, &mut best, f64::NEG_INFINITY);
         }
