@@ -54,6 +54,7 @@ impl App {
         if replace {
             self.refuse_replace_while_jobs_run().await?;
         }
+        let started = std::time::Instant::now();
         let (pieces_tx, pieces_rx) = mpsc::channel(CHUNKS_IN_FLIGHT);
         let cap_bytes = self.limits.body.import_bytes as u64;
         let mut pump = AbortOnDrop(tokio::spawn(pump(body, pieces_tx, cap_bytes)));
@@ -95,7 +96,9 @@ impl App {
             return Err(AppError::Internal("the import stopped reading its body".into()));
         }
         parsed?;
+        let written_s = started.elapsed().as_secs_f64();
         import.commit().await?;
+        let committed_s = started.elapsed().as_secs_f64();
 
         let summary = ImportSummary {
             maneuvers: stored.len() as u64,
@@ -116,10 +119,14 @@ impl App {
         })
         .await
         .map_err(|e| AppError::Internal(format!("index update: {e}")))?;
+        // Where an import's time went: the body read and written, the commit, the index.
         tracing::info!(
             maneuvers = summary.maneuvers,
             duplicates = summary.duplicates,
             replace,
+            written_s,
+            commit_s = committed_s - written_s,
+            index_s = started.elapsed().as_secs_f64() - committed_s,
             "library imported (streamed)"
         );
         Ok(summary)

@@ -167,7 +167,7 @@ impl App {
             maneuver_ids: imported.ids,
         };
         if req.replace {
-            self.index.replace_all(self.store.load_for_index().await?);
+            self.index.replace_all_loaded(self.store.load_for_index().await?);
         } else {
             self.index.insert(imported.stored);
         }

@@ -92,7 +92,7 @@ impl App {
         let started = std::time::Instant::now();
         let all = store.load_for_index().await?;
         let loaded_s = started.elapsed().as_secs_f64();
-        let index = StateIndex::from_maneuvers(all);
+        let index = StateIndex::from_loaded(all);
         give_back_freed_memory();
         tracing::info!(
             maneuvers = index.maneuver_count(),

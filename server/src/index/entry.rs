@@ -7,6 +7,7 @@
 //! atomics behind a per-maneuver sequence lock, so a Q update writes in
 //! place and a reader always sees a Q with its own visit count.
 
+use super::loaded::LoadedLibrary;
 use super::types::IndexedManeuver;
 use std::sync::atomic::{fence, AtomicU32, AtomicU64, Ordering};
 use swoop_core::maneuver::ManeuverState;
@@ -68,11 +69,12 @@ impl SeqLock {
 }
 
 /// Where a segment being built takes a maneuver from: a batch being
-/// inserted, or a segment being merged.
+/// inserted, a segment being merged, or the library loaded whole.
 #[derive(Clone, Copy)]
 pub(crate) enum Source<'a> {
     New(&'a IndexedManeuver),
     Old(&'a super::segment::Segment, u32),
+    Loaded(&'a LoadedLibrary, u32),
 }
 
 impl Source<'_> {
@@ -80,6 +82,7 @@ impl Source<'_> {
         match self {
             Source::New(m) => m.id,
             Source::Old(s, i) => s.id(*i as usize),
+            Source::Loaded(l, i) => l.maneuvers()[*i as usize].id,
         }
     }
 
@@ -87,6 +90,7 @@ impl Source<'_> {
         match self {
             Source::New(m) => m.state.clone(),
             Source::Old(s, i) => s.state(*i as usize),
+            Source::Loaded(l, i) => l.maneuvers()[*i as usize].state.clone(),
         }
     }
 
@@ -94,6 +98,7 @@ impl Source<'_> {
         match self {
             Source::New(m) => m.nominal_duration_s,
             Source::Old(s, i) => s.nominal_duration_s(*i as usize),
+            Source::Loaded(l, i) => l.maneuvers()[*i as usize].nominal_duration_s,
         }
     }
 
@@ -112,6 +117,11 @@ impl Source<'_> {
                     Action::new(a.primitive_id, a.duration_s, q, visits)
                 }))
             }
+            Source::Loaded(l, i) => out.extend(
+                l.actions(*i as usize)
+                    .iter()
+                    .map(|a| Action::new(a.primitive_id, a.duration_s, a.q, a.visits)),
+            ),
         }
     }
 }

@@ -137,21 +137,30 @@ impl KdTree {
     /// The tree over `points` (coordinates all finite), and `order`:
     /// `order[i]` is the input index of the point at tree position `i`, the
     /// position every query reports.
+    #[cfg(test)]
     pub fn build(points: Vec<Placed>) -> (KdTree, Vec<u32>) {
-        Self::build_on(points, std::thread::available_parallelism().map_or(1, |n| n.get()))
+        Self::build_runs(vec![points])
     }
 
-    /// [`KdTree::build`] on up to `threads` threads (the same tree for any count).
-    fn build_on(points: Vec<Placed>, threads: usize) -> (KdTree, Vec<u32>) {
-        assert!(
-            points.len() < NO_CHILD as usize,
-            "a segment holds fewer than 2³² points"
-        );
-        let mut items: Vec<Item> = points
-            .into_iter()
-            .zip(0..)
-            .map(|(placed, input)| Item { placed, input })
-            .collect();
+    /// [`KdTree::build`] over the points of `runs` one after the other
+    /// (input indices count through them), without joining them first.
+    pub fn build_runs(runs: Vec<Vec<Placed>>) -> (KdTree, Vec<u32>) {
+        Self::build_on(runs, std::thread::available_parallelism().map_or(1, |n| n.get()))
+    }
+
+    /// [`KdTree::build_runs`] on up to `threads` threads (the same tree for any count).
+    fn build_on(runs: Vec<Vec<Placed>>, threads: usize) -> (KdTree, Vec<u32>) {
+        let n: usize = runs.iter().map(Vec::len).sum();
+        assert!(n < NO_CHILD as usize, "a segment holds fewer than 2³² points");
+        let mut items: Vec<Item> = Vec::with_capacity(n);
+        for run in runs {
+            let first = items.len() as u32;
+            items.extend(
+                run.into_iter()
+                    .zip(first..)
+                    .map(|(placed, input)| Item { placed, input }),
+            );
+        }
         let mut nodes = Vec::with_capacity(if items.is_empty() {
             0
         } else {
@@ -543,9 +552,9 @@ mod tests {
     fn a_tree_built_on_several_threads_is_the_sequential_one() {
         let mut rng = ChaCha8Rng::seed_from_u64(14);
         let pts = random_points(&mut rng, 3 * PARALLEL_POINTS + 77);
-        let (one, one_order) = KdTree::build_on(pts.clone(), 1);
+        let (one, one_order) = KdTree::build_on(vec![pts.clone()], 1);
         for threads in [2, 3, 4] {
-            let (many, many_order) = KdTree::build_on(pts.clone(), threads);
+            let (many, many_order) = KdTree::build_on(vec![pts.clone()], threads);
             assert_eq!(many_order, one_order);
             assert_eq!(format!("{:?}", many.nodes), format!("{:?}", one.nodes));
             assert_eq!((&many.parents, &many.leaf_of), (&one.parents, &one.leaf_of));

@@ -32,6 +32,7 @@ mod confident;
 mod decide;
 mod entry;
 mod kdtree;
+mod loaded;
 mod plan;
 mod qbound;
 mod query;
@@ -45,6 +46,7 @@ mod types;
 #[cfg(test)]
 mod tests;
 
+pub use loaded::{LoadedAction, LoadedLibrary, LoadedManeuver, Orphan};
 pub use synthetic::synthetic;
 pub use types::{IndexedAction, IndexedManeuver, Lookup};
 
@@ -86,6 +88,11 @@ impl StateIndex {
 
     pub fn from_maneuvers(ms: Vec<IndexedManeuver>) -> Self {
         Self::of(Snapshot::of_maneuvers(&unique(ms)))
+    }
+
+    /// The index over a library loaded whole from the store.
+    pub fn from_loaded(library: LoadedLibrary) -> Self {
+        Self::of(Snapshot::of_loaded(&library))
     }
 
     fn of(snapshot: Snapshot) -> Self {
@@ -142,7 +149,16 @@ impl StateIndex {
 
     /// Replaces the whole library (e.g. after an import); built before the swap.
     pub fn replace_all(&self, ms: Vec<IndexedManeuver>) {
-        let next = Arc::new(Snapshot::of_maneuvers(&unique(ms)));
+        self.replace_with(Snapshot::of_maneuvers(&unique(ms)));
+    }
+
+    /// [`StateIndex::replace_all`] with a library loaded whole from the store.
+    pub fn replace_all_loaded(&self, library: LoadedLibrary) {
+        self.replace_with(Snapshot::of_loaded(&library));
+    }
+
+    fn replace_with(&self, next: Snapshot) {
+        let next = Arc::new(next);
         let _writer = lock(&self.writer);
         let _log = self.update_log();
         self.current.store(next);

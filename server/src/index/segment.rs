@@ -19,7 +19,7 @@ use super::centroid::{
     is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, GroupWeights, Shape, TREE_SAMPLES,
 };
 use super::entry::{Action, SeqLock, Source};
-use super::kdtree::{KdTree, Placed, Point};
+use super::kdtree::{KdTree, Placed};
 use super::qbound::{best_q, eligible, Kind, QBounds};
 use super::query::{Found, Query};
 use super::transfer::ShapeBound;
@@ -71,70 +71,212 @@ fn rank_q(source: &Source) -> f64 {
             .map(|a| a.q)
             .fold(f64::NEG_INFINITY, f64::max),
         Source::Old(s, i) => s.best_q(*i as usize)[Kind::Any as usize],
+        Source::Loaded(l, i) => {
+            let nominal_s = l.maneuvers()[*i as usize].nominal_duration_s;
+            l.actions(*i as usize)
+                .iter()
+                .filter(|a| eligible(a.q, a.duration_s, nominal_s, Kind::Any))
+                .map(|a| a.q)
+                .fold(f64::NEG_INFINITY, f64::max)
+        }
     }
 }
 
-impl Segment {
-    /// The segment over `sources` (ids unique).
-    pub fn build(sources: Vec<Source<'_>>) -> Segment {
-        let (weights, runs) = (CentroidWeights::new(TREE_SAMPLES), GroupWeights::new());
-        let mut regular = Vec::with_capacity(sources.len());
-        let mut irregular = Vec::new();
-        let mut points: Vec<Placed> = Vec::with_capacity(sources.len());
-        let mut shapes_in: Vec<Shape> = Vec::with_capacity(sources.len());
-        for source in sources {
+/// Sources from which a segment's build runs on every core.
+const PARALLEL_SOURCES: usize = 16_384;
+
+/// A run of sources placed: the regular ones' tree points and control
+/// points (and which sources they are), the irregular ones' states.
+#[derive(Default)]
+struct Placements {
+    points: Vec<Placed>,
+    shapes: Vec<Shape>,
+    regular: Vec<u32>,
+    irregular: Vec<(u32, ManeuverState)>,
+}
+
+impl Placements {
+    /// `sources`, the first of which is source `first`.
+    fn of(sources: &[Source], first: usize, weights: &CentroidWeights, runs: &GroupWeights) -> Placements {
+        let mut out = Placements {
+            points: Vec::with_capacity(sources.len()),
+            shapes: Vec::with_capacity(sources.len()),
+            regular: Vec::with_capacity(sources.len()),
+            irregular: Vec::new(),
+        };
+        for (source, k) in sources.iter().zip(first as u32..) {
             let state = source.state();
             if !is_regular(&state) {
-                irregular.push((source, state));
+                out.irregular.push((k, state));
                 continue;
             }
             let shape = shape_of(&state);
             let c = weights.centroid_m(&shape);
             let f = runs.features(&shape);
-            let point: Point = std::array::from_fn(|k| if k == 0 { state.entry_speed_mps } else { f[k - 1] });
-            points.push(Placed {
-                point,
+            out.points.push(Placed {
+                point: std::array::from_fn(|k| if k == 0 { state.entry_speed_mps } else { f[k - 1] }),
                 radius_m: radius_m(&shape, &c),
-                rank_q: rank_q(&source),
+                rank_q: rank_q(source),
             });
-            shapes_in.push(shape);
-            regular.push(source);
+            out.shapes.push(shape);
+            out.regular.push(k);
         }
-        let (tree, order) = KdTree::build(points);
-        let n = regular.len() + irregular.len();
+        out
+    }
+}
+
+/// The actions of `entries` (`n` of them) in one column, and where each
+/// one's start (a last item: the end).
+fn actions_of<'a, 's: 'a>(entries: impl Iterator<Item = &'a Source<'s>>, n: usize) -> (Vec<u32>, Vec<Action>) {
+    let mut first_action = Vec::with_capacity(n + 1);
+    let mut actions = Vec::new();
+    for source in entries {
+        first_action.push(actions.len() as u32);
+        source.push_actions(&mut actions);
+    }
+    assert!(
+        actions.len() < u32::MAX as usize,
+        "a segment holds fewer than 2³² actions"
+    );
+    first_action.push(actions.len() as u32);
+    actions.shrink_to_fit();
+    (first_action, actions)
+}
+
+/// `f(chunk, first)` for each of up to `threads` chunks of `items` (`first`:
+/// the index of its first item), on a thread each; the results in order.
+fn in_parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&[T], usize) -> R + Sync) -> Vec<R> {
+    let len = items.len().div_ceil(threads.max(1)).max(1);
+    if threads <= 1 || items.len() <= len {
+        return vec![f(items, 0)];
+    }
+    std::thread::scope(|scope| {
+        let f = &f;
+        let running: Vec<_> = items
+            .chunks(len)
+            .enumerate()
+            .map(|(k, chunk)| scope.spawn(move || f(chunk, k * len)))
+            .collect();
+        running.into_iter().map(join_thread).collect()
+    })
+}
+
+/// `work` on a thread of `scope` when `parallel`, else right here (done by the [`join`]).
+fn spawn_if<'scope, R: Send + 'scope>(
+    scope: &'scope std::thread::Scope<'scope, '_>,
+    parallel: bool,
+    work: impl FnOnce() -> R + Send + 'scope,
+) -> Pending<'scope, R> {
+    if parallel {
+        Pending::Running(scope.spawn(work))
+    } else {
+        Pending::Done(work())
+    }
+}
+
+enum Pending<'scope, R> {
+    Running(std::thread::ScopedJoinHandle<'scope, R>),
+    Done(R),
+}
+
+fn join<R>(pending: Pending<'_, R>) -> R {
+    match pending {
+        Pending::Running(handle) => join_thread(handle),
+        Pending::Done(r) => r,
+    }
+}
+
+/// A build thread's result; its panic goes on in the caller.
+fn join_thread<R>(handle: std::thread::ScopedJoinHandle<'_, R>) -> R {
+    handle.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+}
+
+impl Segment {
+    /// The segment over `sources` (ids unique). A large one is built on
+    /// every core: the per-state work, the tree and the columns (a whole
+    /// library at start is a million states).
+    pub fn build(sources: Vec<Source<'_>>) -> Segment {
+        let threads = if sources.len() >= PARALLEL_SOURCES {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            1
+        };
+        let (weights, runs) = (CentroidWeights::new(TREE_SAMPLES), GroupWeights::new());
+        let mut placed = in_parallel(&sources, threads, |chunk, first| {
+            Placements::of(chunk, first, &weights, &runs)
+        });
+        let n = sources.len();
+        let (tree, order) = KdTree::build_runs(placed.iter_mut().map(|p| std::mem::take(&mut p.points)).collect());
+        // The runs' regular entries one after the other, as the tree numbered them.
+        let shapes_in: Vec<&[Shape]> = placed.iter().map(|p| &p.shapes[..]).collect();
+        let regular: Vec<&[u32]> = placed.iter().map(|p| &p.regular[..]).collect();
+        let run_starts: Vec<usize> = placed
+            .iter()
+            .scan(0, |start, p| {
+                let at = *start;
+                *start += p.regular.len();
+                Some(at)
+            })
+            .collect();
+        let locate = |t: u32| {
+            let run = run_starts.partition_point(|&s| s <= t as usize) - 1;
+            (run, t as usize - run_starts[run])
+        };
+        // Entry e is source `entries[e]`: the regular ones in tree order, then the rest.
+        let entries: Vec<u32> = order
+            .iter()
+            .map(|&t| {
+                let (run, k) = locate(t);
+                regular[run][k]
+            })
+            .chain(placed.iter().flat_map(|p| p.irregular.iter().map(|&(k, _)| k)))
+            .collect();
+        let sources_of = || entries.iter().map(|&k| &sources[k as usize]);
+        let ((shapes, magnitude_m, ids, nominal_duration_s), (first_action, actions)) = std::thread::scope(|scope| {
+            let geometry = spawn_if(scope, threads > 1, || {
+                let shapes: Vec<Shape> = order
+                    .iter()
+                    .map(|&t| {
+                        let (run, k) = locate(t);
+                        shapes_in[run][k]
+                    })
+                    .collect();
+                let magnitude_m = shapes.iter().map(magnitude_m).fold(0.0, f64::max);
+                let ids: Vec<i64> = sources_of().map(Source::id).collect();
+                let nominal_duration_s: Vec<f64> = sources_of().map(Source::nominal_duration_s).collect();
+                (shapes, magnitude_m, ids, nominal_duration_s)
+            });
+            let actions = actions_of(sources_of(), n);
+            (join(geometry), actions)
+        });
+        drop((shapes_in, regular));
         let mut segment = Segment {
             tree,
-            shapes: order.iter().map(|&i| shapes_in[i as usize]).collect(),
-            ids: Vec::with_capacity(n),
-            nominal_duration_s: Vec::with_capacity(n),
-            first_action: Vec::with_capacity(n + 1),
-            actions: Vec::new(),
+            shapes,
+            ids,
+            nominal_duration_s,
+            first_action,
+            actions,
             locks: (0..n).map(|_| SeqLock::default()).collect(),
             by_id: Vec::new(),
-            irregular: Vec::with_capacity(irregular.len()),
-            magnitude_m: 0.0,
+            irregular: placed
+                .into_iter()
+                .flat_map(|p| p.irregular.into_iter().map(|(_, state)| state))
+                .collect(),
+            magnitude_m,
             q_bounds: QBounds::default(),
         };
-        drop(shapes_in);
-        let ordered = order.iter().map(|&i| &regular[i as usize]);
-        for source in ordered.chain(irregular.iter().map(|(s, _)| s)) {
-            segment.ids.push(source.id());
-            segment.nominal_duration_s.push(source.nominal_duration_s());
-            segment.first_action.push(segment.actions.len() as u32);
-            source.push_actions(&mut segment.actions);
-        }
-        assert!(
-            segment.actions.len() < u32::MAX as usize,
-            "a segment holds fewer than 2³² actions"
-        );
-        segment.first_action.push(segment.actions.len() as u32);
-        segment.actions.shrink_to_fit();
-        segment.irregular = irregular.into_iter().map(|(_, state)| state).collect();
-        segment.magnitude_m = segment.shapes.iter().map(magnitude_m).fold(0.0, f64::max);
-        let mut by_id: Vec<u32> = (0..n as u32).collect();
-        by_id.sort_unstable_by_key(|&i| segment.ids[i as usize]);
-        segment.by_id = by_id;
-        segment.q_bounds = QBounds::build(&segment.tree, |i| segment.best_q(i));
+        let (by_id, q_bounds) = std::thread::scope(|scope| {
+            let segment = &segment;
+            let by_id = spawn_if(scope, threads > 1, || {
+                let mut by_id: Vec<u32> = (0..n as u32).collect();
+                by_id.sort_unstable_by_key(|&i| segment.ids[i as usize]);
+                by_id
+            });
+            let q_bounds = QBounds::build(&segment.tree, |i| segment.best_q(i));
+            (join(by_id), q_bounds)
+        });
+        (segment.by_id, segment.q_bounds) = (by_id, q_bounds);
         segment
     }
 

@@ -12,6 +12,7 @@ use super::centroid::is_regular;
 use super::confident::best_close;
 use super::decide::{choose, not_confident};
 use super::entry::Source;
+use super::loaded::LoadedLibrary;
 use super::plan::NearestFirst;
 use super::query::{Found, Query};
 use super::segment::Segment;
@@ -48,6 +49,15 @@ impl Snapshot {
             return Snapshot::default();
         }
         Snapshot::of_segments(vec![Arc::new(Segment::build(ms.iter().map(Source::New).collect()))])
+    }
+
+    /// One segment over the whole loaded library.
+    pub fn of_loaded(library: &LoadedLibrary) -> Snapshot {
+        if library.is_empty() {
+            return Snapshot::default();
+        }
+        let sources = (0..library.len() as u32).map(|i| Source::Loaded(library, i)).collect();
+        Snapshot::of_segments(vec![Arc::new(Segment::build(sources))])
     }
 
     fn of_segments(segments: Vec<Arc<Segment>>) -> Snapshot {

@@ -12,6 +12,7 @@ mod import;
 mod index_load;
 mod jobs;
 mod maneuvers;
+mod numbers;
 mod point_reads;
 mod raw;
 mod rows;

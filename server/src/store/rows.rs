@@ -1,7 +1,7 @@
 //! Rows ↔ records. Shapes and profiles are JSON text written with
 //! round-trip float formatting, so they read back bit-identical.
 
-use super::{StoreError, StoreResult};
+use super::{numbers, StoreError, StoreResult};
 use crate::model::{JobRecord, JobSpec, JobState, PrimitiveRecord};
 use sqlx::sqlite::SqliteRow;
 use sqlx::Row;
@@ -32,6 +32,9 @@ pub fn shape_from_text(text: &str) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]> 
 
 /// [`shape_from_text`] on a column's bytes, without the intermediate list.
 pub fn shape_from_bytes(text: &[u8]) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]> {
+    if let Some(flat) = numbers::triples::<SHAPE_POINTS>(text) {
+        return Ok(flat.map(|p| Vector3::new(p[0], p[1], p[2])));
+    }
     match serde_json::from_slice::<[[f64; 3]; SHAPE_POINTS]>(text) {
         Ok(flat) => Ok(flat.map(|p| Vector3::new(p[0], p[1], p[2]))),
         // The slow path's message says what is wrong.
@@ -49,6 +52,9 @@ fn profile_from_text(text: &str) -> StoreResult<Profile> {
 
 /// A profile from a column's bytes.
 pub fn profile_from_bytes(text: &[u8]) -> StoreResult<Profile> {
+    if let Some(values) = numbers::flat(text) {
+        return Ok(Profile(values));
+    }
     serde_json::from_slice(text)
         .map(Profile)
         .map_err(|e| StoreError::Corrupt(format!("primitive profile `{}`: {e}", String::from_utf8_lossy(text))))

@@ -192,11 +192,12 @@ async fn the_index_load_reads_every_action_in_ordinal_order_and_names_a_corrupt_
     let store = Store::open(&url(&dir)).await.unwrap();
     store.import(&library(3, 1.0), false).await.unwrap();
     let loaded = store.load_for_index().await.unwrap();
-    let speeds: Vec<f64> = loaded.iter().map(|m| m.state.entry_speed_mps).collect();
+    let speeds: Vec<f64> = loaded.maneuvers().iter().map(|m| m.state.entry_speed_mps).collect();
     assert_eq!(speeds, [1.0, 2.0, 3.0]);
-    assert!(loaded.windows(2).all(|w| w[0].id < w[1].id));
-    for m in &loaded {
-        let qs: Vec<f64> = m.actions.iter().map(|a| a.q).collect();
+    assert!(loaded.maneuvers().windows(2).all(|w| w[0].id < w[1].id));
+    assert_eq!(loaded.action_count(), 6);
+    for (i, m) in loaded.maneuvers().iter().enumerate() {
+        let qs: Vec<f64> = loaded.actions(i).iter().map(|a| a.q).collect();
         assert_eq!(qs, [0.8, -2.5], "maneuver {}", m.id);
         assert_eq!(m.state.shape_m[4].z, 0.1);
         assert_eq!(m.nominal_duration_s, 1.1);
@@ -204,7 +205,7 @@ async fn the_index_load_reads_every_action_in_ordinal_order_and_names_a_corrupt_
     // An action given to the first maneuver after the others were written
     // (table order is then not ordinal order), and one with a lower ordinal
     // written last: the load still gives each maneuver's actions by ordinal.
-    let first = loaded[0].id;
+    let first = loaded.maneuvers()[0].id;
     for (ordinal, q) in [(5, 0.25), (-1, 0.5)] {
         sqlx::query(
             "INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits) \
@@ -218,9 +219,9 @@ async fn the_index_load_reads_every_action_in_ordinal_order_and_names_a_corrupt_
         .unwrap();
     }
     let again = store.load_for_index().await.unwrap();
-    let qs: Vec<f64> = again[0].actions.iter().map(|a| a.q).collect();
+    let qs: Vec<f64> = again.actions(0).iter().map(|a| a.q).collect();
     assert_eq!(qs, [0.5, 0.8, -2.5, 0.25]);
-    assert_eq!(again[1..].iter().map(|m| m.actions.len()).collect::<Vec<_>>(), [2, 2]);
+    assert_eq!((again.actions(1).len(), again.actions(2).len()), (2, 2));
 
     for (corrupt, named) in [
         (
@@ -236,7 +237,7 @@ async fn the_index_load_reads_every_action_in_ordinal_order_and_names_a_corrupt_
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(&url(&dir)).await.unwrap();
         store.import(&library(2, 1.0), false).await.unwrap();
-        let id = store.load_for_index().await.unwrap()[1].id;
+        let id = store.load_for_index().await.unwrap().maneuvers()[1].id;
         // Values of the wrong kind, as a file some other tool damaged holds them.
         sqlx::query(corrupt)
             .bind(id)

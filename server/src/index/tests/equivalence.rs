@@ -1,7 +1,7 @@
 //! Lookups equal core's brute force, field by field.
 
 use super::gen::{check_queries, Gen, Reference};
-use crate::index::{IndexedManeuver, Lookup, StateIndex};
+use crate::index::{IndexedManeuver, LoadedAction, LoadedLibrary, LoadedManeuver, Lookup, StateIndex};
 use swoop_core::library::Closure;
 use swoop_core::maneuver::ManeuverState;
 
@@ -203,4 +203,68 @@ fn non_finite_and_huge_values_match_brute_force() {
     state.entry_speed_mps = f64::NAN;
     let expected = clean_reference.expected(&state, &Closure::default());
     assert!(same(&clean.lookup(&state, &Closure::default()), &expected));
+}
+
+/// The library as the store loads it (columns, by id) gives the index the
+/// batch path gives, and a build that large runs on every core: the same
+/// answers as core, irregular states included (compared as text: NaN).
+#[test]
+fn a_library_loaded_in_columns_and_built_on_every_core_matches_brute_force() {
+    let mut gen = Gen::new(60);
+    // Above the size from which a segment is built in parallel.
+    let mut ms = gen.maneuvers(20_000);
+    ms[5].state.entry_speed_mps = f64::NAN;
+    ms[12_000].state.shape_m[3].y = 1e200;
+    ms[19_999].state.shape_m[2].x = f64::INFINITY;
+    let loaded = loaded(&ms);
+    let index = StateIndex::from_loaded(loaded.clone());
+    let reference = Reference::new(&ms);
+    assert_eq!(index.maneuver_count(), ms.len());
+    assert_eq!(index.primitive_count(), reference.library.primitive_count());
+    let replaced = StateIndex::from_maneuvers(gen.maneuvers(10));
+    replaced.replace_all_loaded(loaded);
+    let mut confident = 0;
+    for k in 0..200 {
+        let (state, closure) = (gen.query(&ms), gen.closure());
+        let expected = reference.expected_ranked(&state, &closure, k % 4);
+        let got = index.lookup_ranked(&state, &closure, k % 4);
+        assert!(same(&got, &expected), "query {k}: {got:?} != {expected:?}");
+        if k % 4 == 0 {
+            assert!(same(
+                &replaced.lookup(&state, &closure),
+                &reference.expected(&state, &closure)
+            ));
+        }
+        confident += usize::from(got.confident);
+    }
+    assert!((20..180).contains(&confident), "{confident} of 200 confident");
+    replaced.replace_all_loaded(LoadedLibrary::default());
+    assert_eq!(replaced.maneuver_count(), 0);
+}
+
+/// `ms` as the store's index load gives them.
+fn loaded(ms: &[IndexedManeuver]) -> LoadedLibrary {
+    let mut ms = ms.to_vec();
+    ms.sort_by_key(|m| m.id);
+    let (mut owners, mut actions) = (Vec::new(), Vec::new());
+    for m in &ms {
+        for a in &m.actions {
+            owners.push(m.id);
+            actions.push(LoadedAction {
+                primitive_id: a.primitive_id,
+                duration_s: a.primitive.duration_s,
+                q: a.q,
+                visits: a.visits,
+            });
+        }
+    }
+    let maneuvers = ms
+        .into_iter()
+        .map(|m| LoadedManeuver {
+            id: m.id,
+            state: m.state,
+            nominal_duration_s: m.nominal_duration_s,
+        })
+        .collect();
+    LoadedLibrary::new(maneuvers, &owners, actions).expect("every action has its maneuver")
 }
