@@ -44,6 +44,8 @@ start() {
 }
 rss_mib() { awk '/^VmRSS/ {printf "%d", $2 / 1024}' "/proc/$PID/status"; }
 hwm_mib() { awk '/^VmHWM/ {printf "%d", $2 / 1024}' "/proc/$PID/status"; }
+# The server log's first line matching $1, without the text format's colours.
+logged() { sed 's/\x1b\[[0-9;]*m//g' "$WORK/log" | grep -o "$1" | head -1 || true; }
 timed() { local t0; t0=$(date +%s.%N); "$@" >/dev/null; python3 -c "import time; print(f'{time.time() - $t0:.1f} s')"; }
 bench() { "$CLI" bench lookup --server "http://$GRPC" --states "$WORK/library.json" --shuffle --reach-eps 3 --json "$@" |
   python3 -c 'import json, sys
@@ -55,11 +57,13 @@ echo "== machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), $(date 
 echo "== synth: $MANEUVERS $DISTRIBUTION maneuvers: $(timed "$CLI" library synth --maneuvers "$MANEUVERS" --distribution "$DISTRIBUTION" --seed 1 --out "$WORK/library.json"), $(du -m "$WORK/library.json" | cut -f1) MB"
 start fresh
 echo "== import (swoop library import, streamed gRPC): $(timed "$CLI" library import --server "http://$GRPC" "$WORK/library.json"); server RSS $(rss_mib) MiB, peak $(hwm_mib) MiB"
+logged 'library imported[^"]*'
+
 echo "== export (swoop library export): $(timed "$CLI" library export --server "http://$GRPC" "$WORK/export.json"); identical: $(cmp -s "$WORK/library.json" "$WORK/export.json" && echo yes || echo NO)"
 rm -f "$WORK/export.json"
 start
 echo "== restart with the library: listening after $READY_S s; RSS $(rss_mib) MiB, peak $(hwm_mib) MiB"
-grep -o 'state index loaded[^"]*' "$WORK/log" | head -1 || true
+logged 'state index loaded[^"]*'
 echo "== sequential, one connection, 5,000 lookups: $(bench --sequential 5000)"
 echo "== closed loop, 64 in flight over 4 connections, 300,000 lookups: $(bench --concurrency 64 --requests 300000)"
 echo "== open loop, 5,000/s for 30 s: $(bench --rate 5000 --duration 30)"

@@ -8,7 +8,7 @@ use super::rows::{profile_to_text, shape_to_text};
 use super::time::now_rfc3339;
 use super::{Store, StoreError, StoreResult};
 use crate::index::IndexedManeuver;
-use sqlx::{AssertSqlSafe, Sqlite, Transaction};
+use sqlx::{AssertSqlSafe, ConnectOptions, Connection as _, Sqlite, Transaction};
 use swoop_core::library::LearnedManeuver;
 
 /// The write connection's page cache during an import (KiB), and after it
@@ -16,6 +16,12 @@ use swoop_core::library::LearnedManeuver;
 /// and rereads the same index pages over and over.
 const IMPORT_CACHE_KIB: i64 = 64 * 1024;
 const DEFAULT_CACHE_KIB: i64 = 2000;
+/// WAL pages after which a commit copies the WAL into the database file
+/// (SQLite's default). An import's own commit does not: a million
+/// maneuvers' WAL is a gigabyte, copied and synced for seconds the import's
+/// answer need not wait for; a checkpoint on a connection of its own does
+/// it after the commit, while the index is built, and writes go on meanwhile.
+const DEFAULT_AUTOCHECKPOINT_PAGES: i64 = 1000;
 /// Secondary indexes (as `migrations/` creates them) rebuilt once at the end
 /// of an import into an empty library, instead of updated row by row in
 /// random order: one sort instead of millions of scattered page writes.
@@ -122,6 +128,7 @@ impl Store {
         sqlx::query(AssertSqlSafe(format!("PRAGMA cache_size = -{IMPORT_CACHE_KIB}")))
             .execute(&mut *tx)
             .await?;
+        sqlx::query("PRAGMA wal_autocheckpoint = 0").execute(&mut *tx).await?;
         if empty {
             for (name, _) in DEFERRED_INDEXES {
                 sqlx::query(AssertSqlSafe(format!("DROP INDEX IF EXISTS {name}")))
@@ -165,14 +172,46 @@ impl ImportTx {
 }
 
 impl Store {
-    /// The write connection's page cache back to its default size after an
-    /// import, committed or not (a rolled-back import's dropped indexes come
-    /// back with the rollback).
-    pub async fn end_import(&self) -> StoreResult<()> {
+    /// The write connection's page cache and checkpoints back to their
+    /// defaults after an import, committed or not (a rolled-back import's
+    /// dropped indexes come back with the rollback), and the import's WAL
+    /// copied into the database file in the background: its handle, to
+    /// wait for it (`None` for a store in memory).
+    pub async fn end_import(&self) -> StoreResult<Option<tokio::task::JoinHandle<()>>> {
         sqlx::query(AssertSqlSafe(format!("PRAGMA cache_size = -{DEFAULT_CACHE_KIB}")))
             .execute(&self.write)
             .await?;
-        Ok(())
+        sqlx::query(AssertSqlSafe(format!(
+            "PRAGMA wal_autocheckpoint = {DEFAULT_AUTOCHECKPOINT_PAGES}"
+        )))
+        .execute(&self.write)
+        .await?;
+        Ok(self.checkpoint_in_background())
+    }
+
+    /// A passive checkpoint on a connection of its own: it takes no lock a
+    /// reader or the writer needs, and what it leaves (frames a reader
+    /// still sees) the next checkpoint takes. A failure only costs a larger WAL until then.
+    fn checkpoint_in_background(&self) -> Option<tokio::task::JoinHandle<()>> {
+        let options = self.checkpointer.clone()?;
+        Some(tokio::spawn(async move {
+            let started = std::time::Instant::now();
+            let done = async {
+                let mut connection = options.connect().await?;
+                sqlx::query("PRAGMA wal_checkpoint(PASSIVE)")
+                    .execute(&mut connection)
+                    .await?;
+                connection.close().await
+            }
+            .await;
+            match done {
+                Ok(()) => tracing::info!(
+                    seconds = started.elapsed().as_secs_f64(),
+                    "an import's WAL checkpointed into the database file"
+                ),
+                Err(e) => tracing::warn!(error = %e, "the checkpoint after an import failed; a later one will do it"),
+            }
+        }))
     }
 }
 

@@ -75,6 +75,8 @@ pub struct Store {
     write: SqlitePool,
     /// Handles of the same file for the small reads lookups make inline.
     points: Arc<PointReaders>,
+    /// How to open the file for a checkpoint of its own (`None`: in memory).
+    checkpointer: Option<SqliteConnectOptions>,
 }
 
 impl Store {
@@ -116,11 +118,12 @@ impl Store {
         let read = SqlitePoolOptions::new()
             .test_before_acquire(false)
             .max_connections(8)
-            .connect_with(options.read_only(true))
+            .connect_with(options.clone().read_only(true))
             .await?;
         Ok(Store {
             read,
             write,
+            checkpointer: path.is_some().then_some(options),
             points: Arc::new(PointReaders::new(path)),
         })
     }

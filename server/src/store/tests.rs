@@ -1,7 +1,7 @@
 //! The store against a real SQLite file: the schema's migrations on a
 //! library written by an older server, ids never given twice, duplicates.
 
-use super::Store;
+use super::{ImportBatch, Store};
 use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
 use std::str::FromStr;
 use swoop_core::library::Library;
@@ -53,6 +53,7 @@ async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reu
             read: pool.clone(),
             write: pool.clone(),
             points: std::sync::Arc::new(super::PointReaders::new(None)),
+            checkpointer: None,
         };
         old.import(&library(1, 2.0), false).await.unwrap();
         sqlx::query("UPDATE primitives SET maneuver_id = 7")
@@ -294,4 +295,31 @@ async fn inline_point_reads_give_the_pools_rows_or_leave_the_read_to_it() {
         store.details_now(&maneuvers, &[]).is_none(),
         "a closed store reads nothing inline"
     );
+}
+
+/// An import's commit leaves its WAL to the checkpoint `end_import`
+/// starts, which copies it into the database file; checkpoints on commit
+/// come back after it.
+#[tokio::test]
+async fn an_imports_wal_is_checkpointed_after_its_commit_not_in_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&url(&dir)).await.unwrap();
+    let file_bytes = || std::fs::metadata(dir.path().join("swoop.db")).unwrap().len();
+    let before = file_bytes();
+    let mut tx = store.begin_import(false).await.unwrap();
+    // Well over the 1,000 WAL pages after which a commit would checkpoint.
+    tx.write(ImportBatch::new(library(15_000, 1.0).maneuvers))
+        .await
+        .unwrap();
+    tx.commit().await.unwrap();
+    assert_eq!(file_bytes(), before, "the commit copied its WAL into the file");
+    let checkpoint = store.end_import().await.unwrap().expect("a store in a file");
+    checkpoint.await.unwrap();
+    assert!(file_bytes() > before + 5_000_000, "{before} → {} bytes", file_bytes());
+    let pages: i64 = sqlx::query_scalar("PRAGMA wal_autocheckpoint")
+        .fetch_one(&store.write)
+        .await
+        .unwrap();
+    assert_eq!(pages, 1000);
+    assert_eq!(store.load_for_index().await.unwrap().len(), 15_000);
 }
