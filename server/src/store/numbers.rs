@@ -9,42 +9,23 @@
 
 /// The number at `text[*at..]` (JSON's grammar, finite), moving `at` past it.
 fn number(text: &[u8], at: &mut usize) -> Option<f64> {
-    let start = *at;
-    let mut i = start;
-    let digits = |i: &mut usize| {
-        let from = *i;
-        while text.get(*i).is_some_and(u8::is_ascii_digit) {
-            *i += 1;
-        }
-        *i > from
-    };
-    if text.get(i) == Some(&b'-') {
-        i += 1;
-    }
-    match text.get(i) {
-        Some(b'0') => i += 1,
-        Some(b'1'..=b'9') => {
-            digits(&mut i);
-        }
+    let (value, used): (f64, usize) = fast_float2::parse_partial(&text[*at..]).ok()?;
+    let span = &text[*at..*at + used];
+    // The parser takes more than JSON: a leading `+`, `inf` and `nan`,
+    // leading zeros, `1.` and `.5`. (What it stops before, such as an
+    // exponent without digits, the caller finds in place of `,` or `]`.)
+    let unsigned = span.strip_prefix(b"-").unwrap_or(span);
+    match unsigned {
+        [b'0', b'0'..=b'9', ..] => return None,
+        [b'0'..=b'9', ..] => {}
         _ => return None,
     }
-    if text.get(i) == Some(&b'.') {
-        i += 1;
-        if !digits(&mut i) {
+    if let Some(dot) = span.iter().position(|&b| b == b'.') {
+        if !span.get(dot + 1).is_some_and(u8::is_ascii_digit) {
             return None;
         }
     }
-    if matches!(text.get(i), Some(b'e' | b'E')) {
-        i += 1;
-        if matches!(text.get(i), Some(b'+' | b'-')) {
-            i += 1;
-        }
-        if !digits(&mut i) {
-            return None;
-        }
-    }
-    let value: f64 = fast_float2::parse(&text[start..i]).ok()?;
-    *at = i;
+    *at += used;
     // Out of range is serde_json's error to give.
     value.is_finite().then_some(value)
 }
@@ -172,8 +153,35 @@ mod tests {
     #[test]
     fn anything_but_the_strict_form_is_left_to_serde_json() {
         for text in [
-            "[1, 2]", " [1]", "[1] ", "[01]", "[1.]", "[.5]", "[-]", "[+1]", "[1e]", "[1e+]", "[1e400]", "[NaN]",
-            "[inf]", "[1,]", "[,1]", "[1", "1]", "", "[[1]]", "[1 ]", "[0x10]", "[1.5.2]",
+            "[1, 2]",
+            " [1]",
+            "[1] ",
+            "[01]",
+            "[1.]",
+            "[.5]",
+            "[-]",
+            "[+1]",
+            "[1e]",
+            "[1e+]",
+            "[1e400]",
+            "[NaN]",
+            "[inf]",
+            "[1,]",
+            "[,1]",
+            "[1",
+            "1]",
+            "",
+            "[[1]]",
+            "[1 ]",
+            "[0x10]",
+            "[1.5.2]",
+            "[1.e5]",
+            "[-.5]",
+            "[-01]",
+            "[infinity]",
+            "[-inf]",
+            "[1.5e]",
+            "[1e5.5]",
         ] {
             assert_eq!(flat(text.as_bytes()), None, "{text}");
         }
