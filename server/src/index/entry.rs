@@ -102,6 +102,14 @@ impl Source<'_> {
         }
     }
 
+    pub fn action_count(&self) -> usize {
+        match self {
+            Source::New(m) => m.actions.len(),
+            Source::Old(s, i) => s.actions(*i as usize).len(),
+            Source::Loaded(l, i) => l.actions(*i as usize).len(),
+        }
+    }
+
     /// The maneuver's actions, copied (Q and visits as they are now).
     pub fn push_actions(&self, out: &mut Vec<Action>) {
         match self {

@@ -125,11 +125,16 @@ impl Placements {
     }
 }
 
-/// The actions of `entries` (`n` of them) in one column, and where each
-/// one's start (a last item: the end).
-fn actions_of<'a, 's: 'a>(entries: impl Iterator<Item = &'a Source<'s>>, n: usize) -> (Vec<u32>, Vec<Action>) {
+/// The actions of `entries` (`n` of them, `total` actions) in one column,
+/// and where each one's start (a last item: the end). Sized once: a
+/// doubling column would hold twice a million maneuvers' actions for a moment.
+fn actions_of<'a, 's: 'a>(
+    entries: impl Iterator<Item = &'a Source<'s>>,
+    n: usize,
+    total: usize,
+) -> (Vec<u32>, Vec<Action>) {
     let mut first_action = Vec::with_capacity(n + 1);
-    let mut actions = Vec::new();
+    let mut actions = Vec::with_capacity(total);
     for source in entries {
         first_action.push(actions.len() as u32);
         source.push_actions(&mut actions);
@@ -139,7 +144,6 @@ fn actions_of<'a, 's: 'a>(entries: impl Iterator<Item = &'a Source<'s>>, n: usiz
         "a segment holds fewer than 2³² actions"
     );
     first_action.push(actions.len() as u32);
-    actions.shrink_to_fit();
     (first_action, actions)
 }
 
@@ -208,13 +212,13 @@ impl Segment {
         let n = sources.len();
         let (tree, order) = KdTree::build_runs(placed.iter_mut().map(|p| std::mem::take(&mut p.points)).collect());
         // The runs' regular entries one after the other, as the tree numbered them.
-        let shapes_in: Vec<&[Shape]> = placed.iter().map(|p| &p.shapes[..]).collect();
-        let regular: Vec<&[u32]> = placed.iter().map(|p| &p.regular[..]).collect();
-        let run_starts: Vec<usize> = placed
+        let shape_runs: Vec<Vec<Shape>> = placed.iter_mut().map(|p| std::mem::take(&mut p.shapes)).collect();
+        let regular: Vec<Vec<u32>> = placed.iter_mut().map(|p| std::mem::take(&mut p.regular)).collect();
+        let run_starts: Vec<usize> = regular
             .iter()
-            .scan(0, |start, p| {
+            .scan(0, |start, run| {
                 let at = *start;
-                *start += p.regular.len();
+                *start += run.len();
                 Some(at)
             })
             .collect();
@@ -231,25 +235,29 @@ impl Segment {
             })
             .chain(placed.iter().flat_map(|p| p.irregular.iter().map(|&(k, _)| k)))
             .collect();
+        drop(regular);
+        let total_actions = sources.iter().map(Source::action_count).sum();
         let sources_of = || entries.iter().map(|&k| &sources[k as usize]);
+        let (order, sources_of) = (&order, &sources_of);
         let ((shapes, magnitude_m, ids, nominal_duration_s), (first_action, actions)) = std::thread::scope(|scope| {
-            let geometry = spawn_if(scope, threads > 1, || {
+            let geometry = spawn_if(scope, threads > 1, move || {
                 let shapes: Vec<Shape> = order
                     .iter()
                     .map(|&t| {
                         let (run, k) = locate(t);
-                        shapes_in[run][k]
+                        shape_runs[run][k]
                     })
                     .collect();
+                // Gathered: the placed order's copy goes before the other columns grow.
+                drop(shape_runs);
                 let magnitude_m = shapes.iter().map(magnitude_m).fold(0.0, f64::max);
                 let ids: Vec<i64> = sources_of().map(Source::id).collect();
                 let nominal_duration_s: Vec<f64> = sources_of().map(Source::nominal_duration_s).collect();
                 (shapes, magnitude_m, ids, nominal_duration_s)
             });
-            let actions = actions_of(sources_of(), n);
+            let actions = actions_of(sources_of(), n, total_actions);
             (join(geometry), actions)
         });
-        drop((shapes_in, regular));
         let mut segment = Segment {
             tree,
             shapes,
