@@ -33,6 +33,7 @@ mod decide;
 mod entry;
 mod kdtree;
 mod loaded;
+mod parallel;
 mod plan;
 mod qbound;
 mod query;

@@ -20,6 +20,7 @@ use super::centroid::{
 };
 use super::entry::{Action, SeqLock, Source};
 use super::kdtree::{KdTree, Placed};
+use super::parallel::{in_parallel, join, spawn_if};
 use super::qbound::{best_q, eligible, Kind, QBounds};
 use super::query::{Found, Query};
 use super::transfer::ShapeBound;
@@ -145,54 +146,6 @@ fn actions_of<'a, 's: 'a>(
     );
     first_action.push(actions.len() as u32);
     (first_action, actions)
-}
-
-/// `f(chunk, first)` for each of up to `threads` chunks of `items` (`first`:
-/// the index of its first item), on a thread each; the results in order.
-fn in_parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&[T], usize) -> R + Sync) -> Vec<R> {
-    let len = items.len().div_ceil(threads.max(1)).max(1);
-    if threads <= 1 || items.len() <= len {
-        return vec![f(items, 0)];
-    }
-    std::thread::scope(|scope| {
-        let f = &f;
-        let running: Vec<_> = items
-            .chunks(len)
-            .enumerate()
-            .map(|(k, chunk)| scope.spawn(move || f(chunk, k * len)))
-            .collect();
-        running.into_iter().map(join_thread).collect()
-    })
-}
-
-/// `work` on a thread of `scope` when `parallel`, else right here (done by the [`join`]).
-fn spawn_if<'scope, R: Send + 'scope>(
-    scope: &'scope std::thread::Scope<'scope, '_>,
-    parallel: bool,
-    work: impl FnOnce() -> R + Send + 'scope,
-) -> Pending<'scope, R> {
-    if parallel {
-        Pending::Running(scope.spawn(work))
-    } else {
-        Pending::Done(work())
-    }
-}
-
-enum Pending<'scope, R> {
-    Running(std::thread::ScopedJoinHandle<'scope, R>),
-    Done(R),
-}
-
-fn join<R>(pending: Pending<'_, R>) -> R {
-    match pending {
-        Pending::Running(handle) => join_thread(handle),
-        Pending::Done(r) => r,
-    }
-}
-
-/// A build thread's result; its panic goes on in the caller.
-fn join_thread<R>(handle: std::thread::ScopedJoinHandle<'_, R>) -> R {
-    handle.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
 }
 
 impl Segment {
