@@ -14,14 +14,14 @@ use swoop_core::library::LearnedManeuver;
 /// The write connection's page cache during an import (KiB), and after it
 /// (SQLite's default): a big transaction that spills a small cache writes
 /// and rereads the same index pages over and over.
-const IMPORT_CACHE_KIB: i64 = 64 * 1024;
-const DEFAULT_CACHE_KIB: i64 = 2000;
+pub(super) const IMPORT_CACHE_KIB: i64 = 64 * 1024;
+pub(super) const DEFAULT_CACHE_KIB: i64 = 2000;
 /// WAL pages after which a commit copies the WAL into the database file
 /// (SQLite's default). An import's own commit does not: a million
 /// maneuvers' WAL is a gigabyte, copied and synced for seconds the import's
 /// answer need not wait for; a checkpoint on a connection of its own does
 /// it after the commit, while the index is built, and writes go on meanwhile.
-const DEFAULT_AUTOCHECKPOINT_PAGES: i64 = 1000;
+pub(super) const DEFAULT_AUTOCHECKPOINT_PAGES: i64 = 1000;
 /// Secondary indexes (as `migrations/` creates them) rebuilt once at the end
 /// of an import into an empty library, instead of updated row by row in
 /// random order: one sort instead of millions of scattered page writes.
@@ -119,6 +119,9 @@ impl Store {
         let held_before: i64 = sqlx::query_scalar("SELECT coalesce(max(id), 0) FROM maneuvers")
             .fetch_one(&mut *tx)
             .await?;
+        // Before any row: the R*Tree rows come after the commit (`space`),
+        // for ids above every one held now.
+        self.space.rows_will_be_missing(held_before);
         // Only an empty library can do without the state index meanwhile
         // (the duplicate check reads it otherwise).
         let empty = sqlx::query_scalar::<_, i64>("SELECT count(*) FROM maneuvers")
@@ -186,13 +189,14 @@ impl Store {
         )))
         .execute(&self.write)
         .await?;
+        self.fill_space_in_background();
         Ok(self.checkpoint_in_background())
     }
 
     /// A passive checkpoint on a connection of its own: it takes no lock a
     /// reader or the writer needs, and what it leaves (frames a reader
     /// still sees) the next checkpoint takes. A failure only costs a larger WAL until then.
-    fn checkpoint_in_background(&self) -> Option<tokio::task::JoinHandle<()>> {
+    pub(super) fn checkpoint_in_background(&self) -> Option<tokio::task::JoinHandle<()>> {
         let options = self.checkpointer.clone()?;
         Some(tokio::spawn(async move {
             let started = std::time::Instant::now();
@@ -243,10 +247,6 @@ fn write_batch(
         c"INSERT INTO maneuvers (label, entry_speed_mps, shape_m, nominal_duration_s, turn_angle_deg, \
           altitude_change_m, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
     )?;
-    let mut space = db.query(
-        c"INSERT INTO maneuver_space (id, min_speed_mps, max_speed_mps, min_angle_deg, max_angle_deg, \
-          min_climb_m, max_climb_m) VALUES (?1, ?2, ?2, ?3, ?3, ?4, ?4)",
-    )?;
     let mut primitive = db.query(
         c"INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits) \
           VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
@@ -276,11 +276,6 @@ fn write_batch(
         maneuver.bind_text(7, created_at)?;
         maneuver.execute()?;
         let id = db.last_insert_rowid();
-        space.bind_i64(1, id)?;
-        space.bind_f64(2, u)?;
-        space.bind_f64(3, p.turn_angle_deg)?;
-        space.bind_f64(4, p.altitude_change_m)?;
-        space.execute()?;
         let mut primitive_ids = Vec::with_capacity(p.learned.actions.len());
         for (j, (a, [roll, pitch, yaw])) in p.learned.actions.iter().zip(&p.profiles).enumerate() {
             primitive.bind_i64(1, id)?;

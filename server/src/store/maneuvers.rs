@@ -180,7 +180,9 @@ impl Store {
 
     /// Maneuvers with id > `after_id` matching `filter`, by id. The ranges
     /// go to the R*Tree (whose 32-bit bounds are rounded outward, so it
-    /// never misses a row) and are then applied exactly to the stored values.
+    /// never misses a row) and are then applied exactly to the stored values;
+    /// while an import's R*Tree rows are still being filled in, to the
+    /// stored values alone.
     pub async fn list_maneuvers(
         &self,
         filter: &ManeuverFilter,
@@ -195,19 +197,26 @@ impl Store {
             (&filter.turn_angle_deg, "angle_deg", "turn_angle_deg"),
             (&filter.altitude_change_m, "climb_m", "altitude_change_m"),
         ];
-        if ranges.iter().any(|(r, _, _)| r.min.is_some() || r.max.is_some()) {
+        let use_space = ranges.iter().any(|(r, _, _)| r.min.is_some() || r.max.is_some()) && !self.space_pending();
+        if use_space {
             sql.push_str(" JOIN maneuver_space s ON s.id = m.id");
         }
         for (range, space, column) in ranges {
             if let Some(lo) = range.min {
-                conditions.push(format!("s.max_{space} >= ?"));
+                if use_space {
+                    conditions.push(format!("s.max_{space} >= ?"));
+                    binds.push(lo);
+                }
                 conditions.push(format!("m.{column} >= ?"));
-                binds.extend([lo, lo]);
+                binds.push(lo);
             }
             if let Some(hi) = range.max {
-                conditions.push(format!("s.min_{space} <= ?"));
+                if use_space {
+                    conditions.push(format!("s.min_{space} <= ?"));
+                    binds.push(hi);
+                }
                 conditions.push(format!("m.{column} <= ?"));
-                binds.extend([hi, hi]);
+                binds.push(hi);
             }
         }
         if filter.job_id.is_some() {

@@ -1,5 +1,6 @@
 //! The library store: one SQLite file (WAL) holding maneuvers, primitives
-//! and training jobs, with the state space indexed by an R*Tree.
+//! and training jobs, with the state space indexed by an R*Tree (filled in
+//! after a bulk import, `space`).
 //!
 //! Write discipline: every write goes through a pool of exactly one
 //! connection, so writers queue inside the process instead of racing for
@@ -16,6 +17,7 @@ mod numbers;
 mod point_reads;
 mod raw;
 mod rows;
+mod space;
 pub mod time;
 
 pub use export::ExportPage;
@@ -25,6 +27,7 @@ pub use maneuvers::{Imported, ManeuverFilter, NewManeuver, OutcomeStored};
 pub use point_reads::{PointRows, INLINE_IDS};
 
 use point_reads::PointReaders;
+use space::Space;
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous};
 use std::str::FromStr;
@@ -77,6 +80,8 @@ pub struct Store {
     points: Arc<PointReaders>,
     /// How to open the file for a checkpoint of its own (`None`: in memory).
     checkpointer: Option<SqliteConnectOptions>,
+    /// Whether the R*Tree lacks rows an import left to be filled in (`space`).
+    space: Arc<Space>,
 }
 
 impl Store {
@@ -120,12 +125,18 @@ impl Store {
             .max_connections(8)
             .connect_with(options.clone().read_only(true))
             .await?;
-        Ok(Store {
+        let store = Store {
             read,
             write,
             checkpointer: path.is_some().then_some(options),
             points: Arc::new(PointReaders::new(path)),
-        })
+            space: Arc::default(),
+        };
+        if store.space_rows_missing().await? {
+            store.space.rows_will_be_missing(0);
+            store.fill_space_in_background();
+        }
+        Ok(store)
     }
 
     /// Flush the WAL into the main file (on shutdown, so the file alone is the library).

@@ -168,7 +168,7 @@ impl<'l> Connection<'l> {
     }
 
     /// Runs SQL that returns no rows.
-    fn exec(&self, sql: &CStr) -> StoreResult<()> {
+    pub fn exec(&self, sql: &CStr) -> StoreResult<()> {
         // SAFETY: the handle is open and ours (module comment); the SQL is a
         // NUL-terminated string; no callback, no error-message out-pointer.
         let rc = unsafe {

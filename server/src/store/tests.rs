@@ -1,7 +1,8 @@
 //! The store against a real SQLite file: the schema's migrations on a
 //! library written by an older server, ids never given twice, duplicates.
 
-use super::{ImportBatch, Store};
+use super::{ImportBatch, ManeuverFilter, Store};
+use crate::model::Range;
 use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
 use std::str::FromStr;
 use swoop_core::library::Library;
@@ -54,8 +55,10 @@ async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reu
             write: pool.clone(),
             points: std::sync::Arc::new(super::PointReaders::new(None)),
             checkpointer: None,
+            space: Default::default(),
         };
         old.import(&library(1, 2.0), false).await.unwrap();
+        old.fill_space().await.unwrap();
         sqlx::query("UPDATE primitives SET maneuver_id = 7")
             .execute(&pool)
             .await
@@ -322,4 +325,96 @@ async fn an_imports_wal_is_checkpointed_after_its_commit_not_in_it() {
         .unwrap();
     assert_eq!(pages, 1000);
     assert_eq!(store.load_for_index().await.unwrap().len(), 15_000);
+}
+
+/// Rows of the state space's R*Tree.
+async fn space_rows(store: &Store) -> i64 {
+    sqlx::query_scalar("SELECT count(*) FROM maneuver_space")
+        .fetch_one(&store.read)
+        .await
+        .unwrap()
+}
+
+/// The ids a speed range lists, in pages of 7 (the keyset paging the API does).
+async fn listed(store: &Store, speed: Range) -> Vec<i64> {
+    let filter = ManeuverFilter {
+        entry_speed_mps: speed,
+        ..ManeuverFilter::default()
+    };
+    let mut ids = Vec::new();
+    loop {
+        let page = store
+            .list_maneuvers(&filter, ids.last().copied().unwrap_or(0), 7)
+            .await
+            .unwrap();
+        if page.is_empty() {
+            return ids;
+        }
+        ids.extend(page.iter().map(|m| m.id));
+    }
+}
+
+/// An import leaves its R*Tree rows to a filler after its commit; a list
+/// with ranges is exact while rows are missing (the stored columns alone)
+/// and after (the R*Tree again), and a start finds rows a stop left missing.
+#[tokio::test]
+async fn the_state_spaces_rows_are_filled_in_after_an_import_and_lists_are_exact_meanwhile() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&url(&dir)).await.unwrap();
+    // Speeds 1..=40: the range 10.5..=20 holds the maneuvers of speeds 11..=20.
+    let imported = store.import(&library(40, 1.0), false).await.unwrap();
+    let speed = Range {
+        min: Some(10.5),
+        max: Some(20.0),
+    };
+    let expected: Vec<i64> = imported.ids[10..20].to_vec();
+    // Whether or not the filler has run yet, the list is the same.
+    assert_eq!(listed(&store, speed).await, expected);
+    store.fill_space().await.unwrap();
+    assert!(!store.space_pending());
+    assert_eq!(space_rows(&store).await, 40);
+    assert_eq!(listed(&store, speed).await, expected);
+
+    // Rows missing (as a stop during the fill leaves them): the list does
+    // without the R*Tree until they are back.
+    sqlx::query("DELETE FROM maneuver_space WHERE id % 2 = 0")
+        .execute(&store.write)
+        .await
+        .unwrap();
+    store.space.rows_will_be_missing(0);
+    assert_eq!(
+        listed(&store, speed).await,
+        expected,
+        "the scan lists what the R*Tree lacks"
+    );
+    assert_eq!(store.fill_space().await.unwrap(), 20);
+    assert!(!store.space_pending());
+    assert_eq!(space_rows(&store).await, 40);
+    assert_eq!(listed(&store, speed).await, expected);
+
+    // A start over a store whose rows went missing fills them in.
+    sqlx::query("DELETE FROM maneuver_space WHERE id > 25")
+        .execute(&store.write)
+        .await
+        .unwrap();
+    store.close().await;
+    let store = Store::open(&url(&dir)).await.unwrap();
+    assert_eq!(listed(&store, speed).await, expected);
+    // After the start's own filler (one at a time): nothing left to do.
+    store.fill_space().await.unwrap();
+    assert!(!store.space_pending());
+    assert_eq!(space_rows(&store).await, 40);
+    assert_eq!(listed(&store, speed).await, expected);
+
+    // An import into a library that holds maneuvers: its rows too.
+    let more = store.import(&library(5, 100.0), false).await.unwrap();
+    let high = Range {
+        min: Some(99.0),
+        max: None,
+    };
+    assert_eq!(listed(&store, high).await, more.ids);
+    store.fill_space().await.unwrap();
+    assert!(!store.space_pending());
+    assert_eq!(space_rows(&store).await, 45);
+    assert_eq!(listed(&store, high).await, more.ids);
 }
