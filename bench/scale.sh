@@ -58,6 +58,13 @@ echo "== synth: $MANEUVERS $DISTRIBUTION maneuvers: $(timed "$CLI" library synth
 start fresh
 echo "== import (swoop library import, streamed gRPC): $(timed "$CLI" library import --server "http://$GRPC" "$WORK/library.json"); server RSS $(rss_mib) MiB, peak $(hwm_mib) MiB"
 logged 'library imported[^"]*'
+# The import leaves its R*Tree rows and its WAL's checkpoint to the background:
+# wait for both (the fill ends with a checkpoint of its own) before the export.
+for _ in $(seq 1 600); do
+  [ "$(sed 's/\x1b\[[0-9;]*m//g' "$WORK/log" | grep -c 'checkpointed into the database file')" -ge 2 ] && break
+  sleep 0.2
+done
+echo "   after it, in the background: $(logged 'R\*Tree filled in[^"]*')"
 
 echo "== export (swoop library export): $(timed "$CLI" library export --server "http://$GRPC" "$WORK/export.json"); identical: $(cmp -s "$WORK/library.json" "$WORK/export.json" && echo yes || echo NO)"
 rm -f "$WORK/export.json"

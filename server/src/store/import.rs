@@ -4,12 +4,14 @@
 //! work); all of it lands or none.
 
 use super::raw::{with_locked, Connection};
-use super::rows::{profile_to_text, shape_to_text};
+use super::rows::{write_profile, write_shape};
 use super::time::now_rfc3339;
 use super::{Store, StoreError, StoreResult};
 use crate::index::IndexedManeuver;
 use sqlx::{AssertSqlSafe, ConnectOptions, Connection as _, Sqlite, Transaction};
+use std::ops::Range;
 use swoop_core::library::LearnedManeuver;
+use swoop_core::primitive::Profile;
 
 /// The write connection's page cache during an import (KiB), and after it
 /// (SQLite's default): a big transaction that spills a small cache writes
@@ -22,6 +24,9 @@ pub(super) const DEFAULT_CACHE_KIB: i64 = 2000;
 /// answer need not wait for; a checkpoint on a connection of its own does
 /// it after the commit, while the index is built, and writes go on meanwhile.
 pub(super) const DEFAULT_AUTOCHECKPOINT_PAGES: i64 = 1000;
+/// About what a maneuver's columns' text takes (its shape ~330 bytes, each
+/// action's profiles ~180): a batch's buffer rarely grows.
+const TEXT_BYTES_PER_MANEUVER: usize = 1024;
 /// Secondary indexes (as `migrations/` creates them) rebuilt once at the end
 /// of an import into an empty library, instead of updated row by row in
 /// random order: one sort instead of millions of scattered page writes.
@@ -31,46 +36,63 @@ const DEFERRED_INDEXES: &[(&str, &str)] = &[(
 )];
 
 /// A maneuver with its columns' text already written (JSON of the shape and
-/// the profiles), so that CPU work happens where the batch is prepared (a
-/// blocking thread), not on the task that writes.
+/// the profiles, into its batch's text), so that CPU work happens where the
+/// batch is prepared (a blocking thread), not on the task that writes.
 struct Prepared {
+    /// Its actions' profiles emptied once written (the index takes none).
     learned: LearnedManeuver,
-    shape_text: String,
     turn_angle_deg: f64,
     altitude_change_m: f64,
-    /// Roll, pitch and yaw-rate profiles of each action, as text.
-    profiles: Vec<[String; 3]>,
+    /// Its shape's span of the batch's text; then, per action, its roll,
+    /// pitch and yaw-rate profiles'.
+    first_span: usize,
 }
 
-/// Maneuvers of a file ready to be written, in file order.
+/// Maneuvers of a file ready to be written, in file order, and their
+/// columns' text in one buffer (one allocation a batch, not nine a maneuver).
 pub struct ImportBatch {
     maneuvers: Vec<Prepared>,
+    text: String,
+    spans: Vec<Range<usize>>,
 }
 
 impl ImportBatch {
     /// Writes the columns' text: pure CPU, meant for a blocking thread.
     pub fn new(maneuvers: Vec<LearnedManeuver>) -> ImportBatch {
-        let maneuvers = maneuvers
-            .into_iter()
-            .map(|m| Prepared {
-                shape_text: shape_to_text(&m.state.shape_m),
+        let mut text = Vec::with_capacity(maneuvers.len() * TEXT_BYTES_PER_MANEUVER);
+        let mut spans = Vec::new();
+        let mut prepared = Vec::with_capacity(maneuvers.len());
+        let span = |text: &mut Vec<u8>, spans: &mut Vec<Range<usize>>, write: &dyn Fn(&mut Vec<u8>)| {
+            let start = text.len();
+            write(text);
+            spans.push(start..text.len());
+        };
+        for mut m in maneuvers {
+            let first_span = spans.len();
+            span(&mut text, &mut spans, &|t| write_shape(t, &m.state.shape_m));
+            for a in &mut m.actions {
+                for profile in [
+                    &mut a.primitive.roll_rad,
+                    &mut a.primitive.pitch_rad,
+                    &mut a.primitive.yaw_rate_radps,
+                ] {
+                    span(&mut text, &mut spans, &|t| write_profile(t, profile));
+                    // Freed here, by the thread that allocated it.
+                    *profile = Profile(Vec::new());
+                }
+            }
+            prepared.push(Prepared {
                 turn_angle_deg: m.state.turn_angle_deg(),
                 altitude_change_m: m.state.altitude_change_m(),
-                profiles: m
-                    .actions
-                    .iter()
-                    .map(|a| {
-                        [
-                            profile_to_text(&a.primitive.roll_rad),
-                            profile_to_text(&a.primitive.pitch_rad),
-                            profile_to_text(&a.primitive.yaw_rate_radps),
-                        ]
-                    })
-                    .collect(),
+                first_span,
                 learned: m,
-            })
-            .collect();
-        ImportBatch { maneuvers }
+            });
+        }
+        ImportBatch {
+            maneuvers: prepared,
+            text: String::from_utf8(text).expect("serde_json writes UTF-8"),
+            spans,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -251,11 +273,14 @@ fn write_batch(
         c"INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits) \
           VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
     )?;
-    for (at, p) in batch.maneuvers.into_iter().enumerate() {
+    let ImportBatch { maneuvers, text, spans } = batch;
+    let span = |k: usize| &text[spans[k].clone()];
+    for (at, p) in maneuvers.into_iter().enumerate() {
         let u = p.learned.state.entry_speed_mps;
+        let shape_text = span(p.first_span);
         if let Some(held) = held.as_mut() {
             held.bind_f64(1, u)?;
-            held.bind_text(2, &p.shape_text)?;
+            held.bind_text(2, shape_text)?;
             held.bind_text(3, &p.learned.label)?;
             held.bind_i64(4, held_before)?;
             held.bind_f64(5, p.turn_angle_deg)?;
@@ -269,7 +294,7 @@ fn write_batch(
         }
         maneuver.bind_text(1, &p.learned.label)?;
         maneuver.bind_f64(2, u)?;
-        maneuver.bind_text(3, &p.shape_text)?;
+        maneuver.bind_text(3, shape_text)?;
         maneuver.bind_f64(4, p.learned.nominal_duration_s)?;
         maneuver.bind_f64(5, p.turn_angle_deg)?;
         maneuver.bind_f64(6, p.altitude_change_m)?;
@@ -277,13 +302,14 @@ fn write_batch(
         maneuver.execute()?;
         let id = db.last_insert_rowid();
         let mut primitive_ids = Vec::with_capacity(p.learned.actions.len());
-        for (j, (a, [roll, pitch, yaw])) in p.learned.actions.iter().zip(&p.profiles).enumerate() {
+        for (j, a) in p.learned.actions.iter().enumerate() {
+            let profiles = p.first_span + 1 + 3 * j;
             primitive.bind_i64(1, id)?;
             primitive.bind_i64(2, j as i64)?;
             primitive.bind_f64(3, a.primitive.duration_s)?;
-            primitive.bind_text(4, roll)?;
-            primitive.bind_text(5, pitch)?;
-            primitive.bind_text(6, yaw)?;
+            primitive.bind_text(4, span(profiles))?;
+            primitive.bind_text(5, span(profiles + 1))?;
+            primitive.bind_text(6, span(profiles + 2))?;
             primitive.bind_f64(7, a.q)?;
             primitive.bind_i64(8, a.visits as i64)?;
             primitive.execute()?;

@@ -10,8 +10,16 @@ use swoop_core::primitive::{Primitive, Profile};
 use swoop_core::Vector3;
 
 pub fn shape_to_text(shape: &[Vector3<f64>; SHAPE_POINTS]) -> String {
-    let flat: Vec<[f64; 3]> = shape.iter().map(|p| [p.x, p.y, p.z]).collect();
-    serde_json::to_string(&flat).expect("finite numbers serialise")
+    let mut text = Vec::new();
+    write_shape(&mut text, shape);
+    String::from_utf8(text).expect("serde_json writes UTF-8")
+}
+
+/// [`shape_to_text`] appended to `out`: an import writes a batch's columns
+/// into one buffer instead of a string each.
+pub fn write_shape(out: &mut Vec<u8>, shape: &[Vector3<f64>; SHAPE_POINTS]) {
+    let points: [[f64; 3]; SHAPE_POINTS] = shape.map(|p| [p.x, p.y, p.z]);
+    serde_json::to_writer(out, &points).expect("finite numbers serialise");
 }
 
 pub fn shape_from_text(text: &str) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]> {
@@ -43,7 +51,14 @@ pub fn shape_from_bytes(text: &[u8]) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]
 }
 
 pub fn profile_to_text(p: &Profile) -> String {
-    serde_json::to_string(&p.0).expect("finite numbers serialise")
+    let mut text = Vec::new();
+    write_profile(&mut text, p);
+    String::from_utf8(text).expect("serde_json writes UTF-8")
+}
+
+/// [`profile_to_text`] appended to `out`.
+pub fn write_profile(out: &mut Vec<u8>, p: &Profile) {
+    serde_json::to_writer(out, &p.0).expect("finite numbers serialise");
 }
 
 fn profile_from_text(text: &str) -> StoreResult<Profile> {
@@ -103,4 +118,40 @@ pub fn job_of(row: &SqliteRow) -> StoreResult<JobRecord> {
         attempts: row.try_get::<i64, _>("attempts")? as u32,
         cancel_requested: row.try_get::<i64, _>("cancel_requested")? != 0,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The columns' text is what the store always wrote: serde_json of a
+    /// list of points and of a list of values, doubles round-trip.
+    #[test]
+    fn shapes_and_profiles_are_written_as_the_store_always_wrote_them() {
+        let odd = [
+            0.0,
+            -0.0,
+            1.0,
+            -2.5e-300,
+            1e300,
+            0.1 + 0.2,
+            f64::MIN_POSITIVE,
+            123456789.0,
+        ];
+        let shape: [Vector3<f64>; SHAPE_POINTS] = std::array::from_fn(|i| {
+            Vector3::new(odd[i % odd.len()], odd[(i + 3) % odd.len()], odd[(i + 5) % odd.len()])
+        });
+        let listed: Vec<[f64; 3]> = shape.iter().map(|p| [p.x, p.y, p.z]).collect();
+        assert_eq!(shape_to_text(&shape), serde_json::to_string(&listed).unwrap());
+        let profile = Profile(odd.to_vec());
+        assert_eq!(profile_to_text(&profile), serde_json::to_string(&odd.to_vec()).unwrap());
+        let mut both = Vec::new();
+        write_shape(&mut both, &shape);
+        write_profile(&mut both, &profile);
+        assert_eq!(
+            String::from_utf8(both).unwrap(),
+            shape_to_text(&shape) + &profile_to_text(&profile)
+        );
+        assert_eq!(shape_from_text(&shape_to_text(&shape)).unwrap(), shape);
+    }
 }
