@@ -72,6 +72,10 @@ impl From<sqlx::migrate::MigrateError> for StoreError {
 
 pub type StoreResult<T> = Result<T, StoreError>;
 
+/// The WAL file's size once it starts over (bytes): four times what the
+/// automatic checkpoints let it reach (1,000 pages), so only bulk work cuts it.
+const WAL_LIMIT_BYTES: u64 = 16 * 1024 * 1024;
+
 #[derive(Clone)]
 pub struct Store {
     read: SqlitePool,
@@ -109,7 +113,11 @@ impl Store {
             .foreign_keys(true)
             // A belt to the single writer's braces: another process (a backup
             // tool) holding the lock briefly makes us wait, not fail.
-            .busy_timeout(Duration::from_secs(30));
+            .busy_timeout(Duration::from_secs(30))
+            // A bulk import's WAL (gigabytes at a million maneuvers) is cut
+            // back to this once it starts over, instead of holding its disk
+            // space until the next truncating checkpoint (the shutdown's).
+            .pragma("journal_size_limit", WAL_LIMIT_BYTES.to_string());
         let path = (!in_memory).then(|| options.get_filename().to_path_buf());
         // No ping before each acquire (sqlx's default): a SQLite connection
         // is a file handle in this process, not a socket that may have died,

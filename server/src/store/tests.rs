@@ -418,3 +418,35 @@ async fn the_state_spaces_rows_are_filled_in_after_an_import_and_lists_are_exact
     assert_eq!(space_rows(&store).await, 45);
     assert_eq!(listed(&store, high).await, more.ids);
 }
+
+/// After a bulk import the WAL file is cut back to its limit once it starts
+/// over (a checkpoint done, then a write), instead of keeping its size.
+#[tokio::test]
+async fn a_bulk_imports_wal_is_cut_back_once_it_starts_over() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&url(&dir)).await.unwrap();
+    let wal_bytes = || std::fs::metadata(dir.path().join("swoop.db-wal")).map_or(0, |m| m.len());
+    let mut tx = store.begin_import(false).await.unwrap();
+    tx.write(ImportBatch::new(library(60_000, 1.0).maneuvers))
+        .await
+        .unwrap();
+    tx.commit().await.unwrap();
+    let grown = wal_bytes();
+    assert!(grown > super::WAL_LIMIT_BYTES, "the import's WAL is {grown} bytes");
+    store
+        .end_import()
+        .await
+        .unwrap()
+        .expect("a store in a file")
+        .await
+        .unwrap();
+    store.fill_space().await.unwrap();
+    // Whatever checkpoints the import started, one that copies every frame
+    // (no reader holds any), then a write, which starts the WAL over.
+    sqlx::query("PRAGMA wal_checkpoint(PASSIVE)")
+        .execute(&store.write)
+        .await
+        .unwrap();
+    store.import(&library(1, 100_000.0), false).await.unwrap();
+    assert!(wal_bytes() <= super::WAL_LIMIT_BYTES, "{grown} → {} bytes", wal_bytes());
+}
