@@ -61,7 +61,7 @@ pub fn flat(text: &[u8]) -> Option<Vec<f64>> {
 
 /// `N` arrays of 3 numbers in an array, written without spaces, or `None`.
 pub fn triples<const N: usize>(text: &[u8]) -> Option<[[f64; 3]; N]> {
-    let (mut out, mut at, mut rows) = ([[0.0; 3]; N], 0, 0);
+    let (mut out, mut at) = ([[0.0; 3]; N], 0);
     byte(text, &mut at, b'[')?;
     for (r, row) in out.iter_mut().enumerate() {
         if r > 0 {
@@ -74,10 +74,9 @@ pub fn triples<const N: usize>(text: &[u8]) -> Option<[[f64; 3]; N]> {
             Some(())
         })?;
         (k == 3).then_some(())?;
-        rows += 1;
     }
     byte(text, &mut at, b']')?;
-    (rows == N && at == text.len()).then_some(out)
+    (at == text.len()).then_some(out)
 }
 
 #[cfg(test)]

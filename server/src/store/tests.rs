@@ -354,6 +354,13 @@ async fn listed(store: &Store, speed: Range) -> Vec<i64> {
     }
 }
 
+/// After a fill: nothing pending, `rows` R*Tree rows, and `speed` lists `expected`.
+async fn assert_filled(store: &Store, rows: i64, speed: Range, expected: &[i64]) {
+    assert!(!store.space_pending());
+    assert_eq!(space_rows(store).await, rows);
+    assert_eq!(listed(store, speed).await, expected);
+}
+
 /// An import leaves its R*Tree rows to a filler after its commit; a list
 /// with ranges is exact while rows are missing (the stored columns alone)
 /// and after (the R*Tree again), and a start finds rows a stop left missing.
@@ -371,9 +378,7 @@ async fn the_state_spaces_rows_are_filled_in_after_an_import_and_lists_are_exact
     // Whether or not the filler has run yet, the list is the same.
     assert_eq!(listed(&store, speed).await, expected);
     store.fill_space().await.unwrap();
-    assert!(!store.space_pending());
-    assert_eq!(space_rows(&store).await, 40);
-    assert_eq!(listed(&store, speed).await, expected);
+    assert_filled(&store, 40, speed, &expected).await;
 
     // Rows missing (as a stop during the fill leaves them): the list does
     // without the R*Tree until they are back.
@@ -388,9 +393,7 @@ async fn the_state_spaces_rows_are_filled_in_after_an_import_and_lists_are_exact
         "the scan lists what the R*Tree lacks"
     );
     assert_eq!(store.fill_space().await.unwrap(), 20);
-    assert!(!store.space_pending());
-    assert_eq!(space_rows(&store).await, 40);
-    assert_eq!(listed(&store, speed).await, expected);
+    assert_filled(&store, 40, speed, &expected).await;
 
     // A start over a store whose rows went missing fills them in.
     sqlx::query("DELETE FROM maneuver_space WHERE id > 25")
@@ -402,9 +405,7 @@ async fn the_state_spaces_rows_are_filled_in_after_an_import_and_lists_are_exact
     assert_eq!(listed(&store, speed).await, expected);
     // After the start's own filler (one at a time): nothing left to do.
     store.fill_space().await.unwrap();
-    assert!(!store.space_pending());
-    assert_eq!(space_rows(&store).await, 40);
-    assert_eq!(listed(&store, speed).await, expected);
+    assert_filled(&store, 40, speed, &expected).await;
 
     // An import into a library that holds maneuvers: its rows too.
     let more = store.import(&library(5, 100.0), false).await.unwrap();
@@ -414,9 +415,7 @@ async fn the_state_spaces_rows_are_filled_in_after_an_import_and_lists_are_exact
     };
     assert_eq!(listed(&store, high).await, more.ids);
     store.fill_space().await.unwrap();
-    assert!(!store.space_pending());
-    assert_eq!(space_rows(&store).await, 45);
-    assert_eq!(listed(&store, high).await, more.ids);
+    assert_filled(&store, 45, high, &more.ids).await;
 }
 
 /// After a bulk import the WAL file is cut back to its limit once it starts
