@@ -22,9 +22,9 @@ use swoop_core::maneuver::{ManeuverState, DEFAULT_CLOSURE_SAMPLES, SHAPE_POINTS}
 pub(crate) const TREE_SAMPLES: usize = DEFAULT_CLOSURE_SAMPLES;
 
 /// Largest |value| of an indexable state: far below overflow of the sums of
-/// squares in any norm, so bounds and slack stay finite. Larger or
-/// non-finite states are kept but answered by brute force.
-const MAX_REGULAR_MAGNITUDE: f64 = 1e100;
+/// squares in f32 (the trees' features, `kdtree`), so bounds and slack stay
+/// finite. Larger or non-finite states are kept but answered by brute force.
+const MAX_REGULAR_MAGNITUDE: f64 = 1e15;
 
 /// A state's shape control points, flat: what the centroid is linear in.
 pub(crate) type Shape = [[f64; 3]; SHAPE_POINTS];

@@ -5,12 +5,21 @@
 //!
 //! Built once per segment (segments are immutable), so it can be a flat
 //! tree: median splits on the widest shape feature, every node keeping the
-//! tight bounding box of its points (speed included) and their largest
-//! radius, leaves holding a handful of points stored contiguously. Near the
-//! bottom, each node of at most [`Q_SPLIT_POINTS`] points first splits off
-//! its highest-Q points (by the best Q each had at the build) as one leaf,
-//! so the best-Q search (`confident`) finds a region's likely winners in one
-//! leaf and can rule the rest of the region out by its lower Q bound.
+//! bounding box of its points (speed included) and their largest radius,
+//! leaves holding their points contiguously. Near the bottom, each node of
+//! at most [`Q_SPLIT_POINTS`] points first splits off its highest-Q points
+//! (by the best Q each had at the build) as one leaf, so the best-Q search
+//! (`confident`) finds a region's likely winners in one leaf and can rule
+//! the rest of the region out by its lower Q bound.
+//!
+//! Features are held in f32, each leaf's as one block of columns, so a
+//! leaf's point bounds are computed a point per SIMD lane from one
+//! contiguous read ([`KdTree::leaf_runs_m`]): a lookup's time goes to
+//! loading points more than to their arithmetic. Boxes are rounded outward,
+//! so they hold the f64 features and their f32 roundings both; a point's
+//! f32 features are within [`LANE_ROUNDING`] (relative) of the f64 ones,
+//! which bounds built on them charge to their slack. Entry speeds stay f64,
+//! so |Δu| is exact.
 //!
 //! The tree knows nothing of eq (16): callers bring a [`LowerBound`] that
 //! turns boxes and points into lower bounds of their distance. Two queries:
@@ -37,16 +46,20 @@ pub(crate) const DIM: usize = 1 + 3 * GROUPS;
 /// (u in m/s, features in m).
 pub(crate) type Point = [f64; DIM];
 
-/// Points per leaf: a 13-D node costs about two points' memory, and a
-/// point's bound is about as cheap as a node's; 32 measured a little faster
-/// than 12 on the synthetic libraries (BENCHMARKS.md, "Scale").
-const LEAF_SIZE: usize = 32;
+/// Features per point (after u).
+pub(crate) const FEATURES: usize = DIM - 1;
+
+/// Points per leaf: a point's bound costs a few SIMD operations from a
+/// contiguous block, a node's a scattered read and a heap entry, so leaves
+/// are large (BENCHMARKS.md, "Scale", 2026-12-22 session 11).
+pub(crate) const LEAF_SIZE: usize = 128;
 
 /// A node of at most this many points (and more than a leaf) splits off
-/// its `1 / Q_SPLIT_SHARE` highest-Q points — at most a leaf — before its
-/// median split (BENCHMARKS.md, "Scale", 2026-12-21 late).
-const Q_SPLIT_POINTS: usize = 32 * LEAF_SIZE;
-const Q_SPLIT_SHARE: usize = 32;
+/// its `1 / Q_SPLIT_SHARE` highest-Q points — one leaf — before its
+/// median split (BENCHMARKS.md, "Scale", 2026-12-21 late and 2026-12-22
+/// session 11).
+const Q_SPLIT_POINTS: usize = 16 * LEAF_SIZE;
+const Q_SPLIT_SHARE: usize = 16;
 
 /// Marks a leaf's children.
 const NO_CHILD: u32 = u32::MAX;
@@ -61,6 +74,41 @@ pub(crate) struct Placed {
     pub rank_q: f64,
 }
 
+/// Room for one leaf's f32 distances ([`KdTree::leaf_runs_m`]).
+pub(crate) type LeafLanes = [f32; LEAF_SIZE];
+
+/// A query as the f32 lanes see it: its features rounded to f32, and the
+/// slack by which a lane's runs' distance may exceed the bound it stands for.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LaneQuery {
+    features: [f32; FEATURES],
+    slack_m: f64,
+}
+
+impl LaneQuery {
+    /// For a query with f64 `features`, against points whose f64 bound is
+    /// their runs' distance minus `bound_slack_m`, with every coordinate of
+    /// either within `magnitude_m`.
+    ///
+    /// A lane's distance is within 30·2⁻²⁴·magnitude of the f64 one (each
+    /// feature rounded once, each difference, square, sum and root once,
+    /// at most 4·2⁻²⁴·magnitude per coordinate difference, 16·2⁻²⁴ per
+    /// run's norm, 4·2⁻²⁴ relative on the sum of four): twice that is taken.
+    pub fn new(features: &Features, bound_slack_m: f64, magnitude_m: f64) -> LaneQuery {
+        LaneQuery {
+            features: features.map(|f| f as f32),
+            slack_m: bound_slack_m + 64.0 * LANE_ROUNDING * (1.0 + magnitude_m),
+        }
+    }
+
+    /// The f32 a lane's distance must exceed to prove the point's bound
+    /// above `limit_m`: the limit plus the slack, rounded up (NaN for a NaN
+    /// limit, which no distance exceeds: NaN prunes nothing).
+    pub fn limit(&self, limit_m: f64) -> f32 {
+        outward(limit_m + self.slack_m, false)
+    }
+}
+
 /// A lower bound of the caller's distance from its query to stored points,
 /// from what the tree knows about them. Both must never exceed the true
 /// distance of any point they cover (callers build rounding slack in).
@@ -68,6 +116,12 @@ pub(crate) trait LowerBound {
     /// For any point of a node: features within the box `lo..=hi`, radii up to `max_radius_m`.
     fn of_node(&self, lo: &Features, hi: &Features, max_radius_m: f64) -> f64;
     fn of_point(&self, features: &Features, radius_m: f64) -> f64;
+
+    /// The f32 form of [`LowerBound::of_point`] when it is the runs' distance
+    /// minus a slack; `None` (the default) where it is not.
+    fn lanes(&self) -> Option<&LaneQuery> {
+        None
+    }
 }
 
 /// Euclidean distance from a point to the box `lo..=hi`.
@@ -80,10 +134,16 @@ pub(crate) fn box_distance_m<const N: usize>(c: &[f64; N], lo: &[f64; N], hi: &[
     sum.sqrt()
 }
 
+/// Relative error of a feature rounded to f32 (half an f32 ulp, 2⁻²⁴).
+pub(crate) const LANE_ROUNDING: f64 = 1.0 / (1u64 << 24) as f64;
+
+/// A node's box, u then the features, rounded outward to f32.
+type Bounds = [f32; DIM];
+
 #[derive(Debug, Clone, Copy)]
 struct Node {
-    lo: Point,
-    hi: Point,
+    lo: Bounds,
+    hi: Bounds,
     max_radius_m: f64,
     /// The node's points are `points[start..end]`.
     start: u32,
@@ -98,11 +158,12 @@ impl Node {
 
     /// Lower bound of |Δu| to any point of the node (exact: rounding is monotone).
     fn du_bound_mps(&self, u: f64) -> f64 {
-        gap(u, self.lo[0], self.hi[0])
+        gap(u, f64::from(self.lo[0]), f64::from(self.hi[0]))
     }
 
     fn bound(&self, b: &impl LowerBound) -> f64 {
-        b.of_node(features_of(&self.lo), features_of(&self.hi), self.max_radius_m)
+        let widen = |v: &Bounds| -> Features { std::array::from_fn(|k| f64::from(v[k + 1])) };
+        b.of_node(&widen(&self.lo), &widen(&self.hi), self.max_radius_m)
     }
 }
 
@@ -116,14 +177,76 @@ fn gap(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-fn features_of(p: &Point) -> &Features {
-    p[1..].try_into().expect("a point is u and the features")
+/// The runs' distances from `q` to the points of one leaf block (`out.len()` of them).
+fn runs_m(block: &[f32], q: &[f32; FEATURES], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { runs_m_avx2(block, q, out) };
+    }
+    runs_m_lanes(block, q, out);
+}
+
+/// [`runs_m`] compiled for AVX2: eight lanes where the baseline has four.
+/// The same operations in the same order (no fused multiply-adds), so the
+/// same results.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn runs_m_avx2(block: &[f32], q: &[f32; FEATURES], out: &mut [f32]) {
+    runs_m_lanes(block, q, out);
+}
+
+/// [`runs_m`] written so the compiler gives each point a SIMD lane.
+#[inline(always)]
+fn runs_m_lanes(block: &[f32], q: &[f32; FEATURES], out: &mut [f32]) {
+    let len = out.len();
+    out.fill(0.0);
+    for g in 0..GROUPS {
+        let column = |c: usize| &block[(3 * g + c) * len..(3 * g + c + 1) * len];
+        let (xs, ys, zs) = (column(0), column(1), column(2));
+        let [qx, qy, qz] = [0, 1, 2].map(|c| q[3 * g + c]);
+        for (((o, x), y), z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
+            let (dx, dy, dz) = (x - qx, y - qy, z - qz);
+            *o += (dx * dx + dy * dy + dz * dz).sqrt();
+        }
+    }
+    for o in out.iter_mut() {
+        *o *= 1.0 / GROUPS as f32;
+    }
+}
+
+/// `x` rounded to an f32 no greater (`down`) or no smaller than it.
+fn outward(x: f64, down: bool) -> f32 {
+    let r = x as f32;
+    match f64::from(r).partial_cmp(&x) {
+        Some(Ordering::Greater) if down => next_f32(r, false),
+        Some(Ordering::Less) if !down => next_f32(r, true),
+        _ => r,
+    }
+}
+
+/// The next f32 above (`up`) or below `r` (`f32::next_up` is newer than the MSRV).
+fn next_f32(r: f32, up: bool) -> f32 {
+    if r.is_nan() || r == if up { f32::INFINITY } else { f32::NEG_INFINITY } {
+        return r;
+    }
+    if r == 0.0 {
+        let tiny = f32::from_bits(1);
+        return if up { tiny } else { -tiny };
+    }
+    let bits = r.to_bits();
+    // Away from zero is one more in the magnitude's bits, toward it one less.
+    f32::from_bits(if (r > 0.0) == up { bits + 1 } else { bits - 1 })
 }
 
 #[derive(Debug, Default)]
 pub(crate) struct KdTree {
-    /// In tree order: each node's points are contiguous.
-    points: Vec<Point>,
+    /// Entry speeds in tree order: each node's points are contiguous.
+    u_mps: Vec<f64>,
+    /// The features in f32, a block per leaf: the leaf over positions
+    /// `start..start + len` holds feature k of position `start + j` at
+    /// `FEATURES * start + k * len + j`.
+    lanes: Vec<f32>,
     radii_m: Vec<f64>,
     /// `nodes[0]` is the root (when there are points).
     nodes: Vec<Node>,
@@ -180,8 +303,19 @@ impl KdTree {
                 }
             }
         }
+        let mut lanes = vec![0.0f32; FEATURES * items.len()];
+        for node in nodes.iter().filter(|n| n.is_leaf()) {
+            let (start, len) = (node.start as usize, (node.end - node.start) as usize);
+            let block = &mut lanes[FEATURES * start..FEATURES * (start + len)];
+            for (j, item) in items[start..start + len].iter().enumerate() {
+                for k in 0..FEATURES {
+                    block[k * len + j] = item.placed.point[k + 1] as f32;
+                }
+            }
+        }
         let tree = KdTree {
-            points: items.iter().map(|i| i.placed.point).collect(),
+            u_mps: items.iter().map(|i| i.placed.point[0]).collect(),
+            lanes,
             radii_m: items.iter().map(|i| i.placed.radius_m).collect(),
             nodes,
             parents,
@@ -191,12 +325,38 @@ impl KdTree {
     }
 
     pub fn len(&self) -> usize {
-        self.points.len()
+        self.u_mps.len()
     }
 
     /// The entry speed of the point at `position`, exactly as given to `build`.
     pub fn u_mps(&self, position: usize) -> f64 {
-        self.points[position][0]
+        self.u_mps[position]
+    }
+
+    /// The f32 features of the point at `position`, widened.
+    fn features(&self, position: usize) -> Features {
+        let leaf = &self.nodes[self.leaf_of[position] as usize];
+        let (start, len) = (leaf.start as usize, (leaf.end - leaf.start) as usize);
+        let block = &self.lanes[FEATURES * start..FEATURES * (start + len)];
+        std::array::from_fn(|k| f64::from(block[k * len + position - start]))
+    }
+
+    /// The runs' distance (`centroid::group_distance_m`) from `query`
+    /// (features in f32) to each point of the leaf `node`, computed in f32,
+    /// into `out[..len]`; returns the leaf's positions. Within
+    /// [`LaneQuery::slack_m`] of the f64 distance of the f64 features.
+    pub fn leaf_runs_m<'o>(
+        &self,
+        node: u32,
+        query: &LaneQuery,
+        out: &'o mut LeafLanes,
+    ) -> (std::ops::Range<usize>, &'o [f32]) {
+        let n = &self.nodes[node as usize];
+        let (start, len) = (n.start as usize, (n.end - n.start) as usize);
+        let block = &self.lanes[FEATURES * start..FEATURES * (start + len)];
+        let out = &mut out[..len];
+        runs_m(block, &query.features, out);
+        (start..start + len, out)
     }
 
     pub fn node_count(&self) -> usize {
@@ -240,13 +400,15 @@ impl KdTree {
         bound: &impl LowerBound,
         max_d_m: f64,
     ) -> bool {
-        let p = &self.points[position];
-        !((u_mps - p[0]).abs() > max_du_mps || bound.of_point(features_of(p), self.radii_m[position]) > max_d_m)
+        !((u_mps - self.u_mps[position]).abs() > max_du_mps
+            || bound.of_point(&self.features(position), self.radii_m[position]) > max_d_m)
     }
 
+    /// The point at `position` as the tree holds it (features rounded to f32).
     #[cfg(test)]
-    pub fn point(&self, position: usize) -> &Point {
-        &self.points[position]
+    pub fn point(&self, position: usize) -> Point {
+        let f = self.features(position);
+        std::array::from_fn(|k| if k == 0 { self.u_mps[position] } else { f[k - 1] })
     }
 
     /// Calls `visit(position)` for every point with |u − q_u| ≤ `max_du_mps`
@@ -308,6 +470,7 @@ impl KdTree {
             if bound_m > best_m {
                 break;
             }
+            let node_index = node;
             let node = &self.nodes[node as usize];
             if !node.is_leaf() {
                 for child in node.children {
@@ -318,9 +481,21 @@ impl KdTree {
                 }
                 continue;
             }
+            if let Some(lanes) = bound.lanes() {
+                let mut out = [0.0; LEAF_SIZE];
+                let (positions, runs_m) = self.leaf_runs_m(node_index, lanes, &mut out);
+                let mut limit = lanes.limit(best_m);
+                for (position, &d) in positions.zip(runs_m) {
+                    if d > limit {
+                        continue;
+                    }
+                    best_m = visit(position);
+                    limit = lanes.limit(best_m);
+                }
+                continue;
+            }
             for position in node.start as usize..node.end as usize {
-                let p = &self.points[position];
-                if bound.of_point(features_of(p), self.radii_m[position]) > best_m {
+                if bound.of_point(&self.features(position), self.radii_m[position]) > best_m {
                     continue;
                 }
                 best_m = visit(position);
@@ -366,6 +541,7 @@ struct Item {
     input: u32,
 }
 
+/// The items' box in f64 and their largest radius.
 fn extent(items: &[Item]) -> (Point, Point, f64) {
     let mut lo = [f64::INFINITY; DIM];
     let mut hi = [f64::NEG_INFINITY; DIM];
@@ -428,8 +604,8 @@ fn build_node(
     let (lo, hi, max_radius_m) = extent(items);
     let index = (base + nodes.len()) as u32;
     nodes.push(Node {
-        lo,
-        hi,
+        lo: lo.map(|v| outward(v, true)),
+        hi: hi.map(|v| outward(v, false)),
         max_radius_m,
         start: start as u32,
         end: (start + items.len()) as u32,
@@ -505,6 +681,10 @@ mod tests {
             .collect()
     }
 
+    fn features_of(p: &Point) -> Features {
+        p[1..].try_into().expect("a point is u and the features")
+    }
+
     fn euclid_m(a: &Features, b: &Features) -> f64 {
         box_distance_m(a, b, b)
     }
@@ -563,9 +743,9 @@ mod tests {
     }
 
     #[test]
-    fn nodes_of_a_thousand_points_split_off_their_highest_q_points() {
+    fn nodes_of_a_few_thousand_points_split_off_their_highest_q_points() {
         let mut rng = ChaCha8Rng::seed_from_u64(15);
-        let pts = random_points(&mut rng, 5000);
+        let pts = random_points(&mut rng, 20_000);
         let (tree, order) = KdTree::build(pts.clone());
         let rank = |position: usize| pts[order[position] as usize].rank_q;
         let mut q_splits = 0;
@@ -593,6 +773,66 @@ mod tests {
     }
 
     #[test]
+    fn outward_rounding_never_lands_on_the_wrong_side() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let specials = [
+            0.0, -0.0, 1e-310, -1e-310, 1e-40, 1.0, -1.0, 3.4e38, 3.5e38, -3.5e38, 1e100, -1e100,
+        ];
+        let randoms = (0..2000).map(|_| rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-30..30)));
+        for x in specials.into_iter().chain(randoms) {
+            let (lo, hi) = (outward(x, true), outward(x, false));
+            assert!(f64::from(lo) <= x && x <= f64::from(hi), "{x}: {lo} {hi}");
+            assert!(f64::from(lo) <= f64::from(x as f32) && f64::from(x as f32) <= f64::from(hi));
+            // And as tight as can be: one step further inward crosses x.
+            assert!(
+                f64::from(next_f32(lo, true)) > x && f64::from(next_f32(hi, false)) < x,
+                "{x}"
+            );
+        }
+        assert_eq!(next_f32(f32::MAX, true), f32::INFINITY);
+        assert_eq!(next_f32(f32::NEG_INFINITY, true), -f32::MAX);
+        assert_eq!(next_f32(1.0, true), 1.0 + f32::EPSILON);
+        assert_eq!(next_f32(-1.0, false), -1.0 - f32::EPSILON);
+    }
+
+    #[test]
+    fn a_leafs_f32_distances_stay_within_their_slack_of_the_f64_ones() {
+        use super::super::centroid::group_distance_m;
+        let mut rng = ChaCha8Rng::seed_from_u64(16);
+        for scale in [1e-3, 1.0, 10.0, 1e3, 1e6, 1e15] {
+            let mut pts = random_points(&mut rng, 2000);
+            for p in pts.iter_mut() {
+                p.point[1..].iter_mut().for_each(|v| *v *= scale);
+            }
+            let magnitude_m = pts
+                .iter()
+                .flat_map(|p| p.point[1..].iter())
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+            let (tree, order) = KdTree::build(pts.clone());
+            for _ in 0..20 {
+                // Near a stored point (the distances a lookup prunes on) or anywhere.
+                let base = pts[rng.random_range(0..pts.len())].point;
+                let nudge = [0.0, 1e-7, 1e-3, 1.0][rng.random_range(0..4)] * scale;
+                let q: Features = std::array::from_fn(|k| base[k + 1] + rng.random_range(-1.0..=1.0) * nudge);
+                let lanes = LaneQuery::new(&q, 0.0, magnitude_m.max(q.iter().fold(0.0, |m: f64, v| m.max(v.abs()))));
+                for leaf in (0..tree.node_count() as u32).filter(|&n| tree.children(n).is_none()) {
+                    let mut out = [0.0; LEAF_SIZE];
+                    let (positions, runs_m) = tree.leaf_runs_m(leaf, &lanes, &mut out);
+                    for (position, &d) in positions.zip(runs_m) {
+                        let exact = group_distance_m(&q, &features_of(&pts[order[position] as usize].point));
+                        assert!(
+                            (f64::from(d) - exact).abs() <= lanes.slack_m,
+                            "scale {scale}: {d} vs {exact} (slack {})",
+                            lanes.slack_m
+                        );
+                        assert!(d <= lanes.limit(exact), "a lane proved {exact} farther than itself");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn order_is_a_permutation_and_points_follow_it() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let pts = random_points(&mut rng, 1000);
@@ -601,7 +841,10 @@ mod tests {
         seen.sort_unstable();
         assert_eq!(seen, (0..1000).collect::<Vec<u32>>());
         for (position, &i) in order.iter().enumerate() {
-            assert_eq!(tree.point(position), &pts[i as usize].point);
+            // The features as the tree holds them, in f32.
+            let given = pts[i as usize].point;
+            let rounded: Point = std::array::from_fn(|k| if k == 0 { given[0] } else { f64::from(given[k] as f32) });
+            assert_eq!(tree.point(position), rounded);
             assert_eq!(tree.radii_m[position], pts[i as usize].radius_m);
         }
     }
@@ -614,16 +857,16 @@ mod tests {
             for k in 0..60 {
                 let q = random_points(&mut rng, 1)[0].point;
                 let (du, dc) = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
-                let qc = *features_of(&q);
+                let qc = features_of(&q);
                 let mut found = Vec::new();
                 let of_point: Box<dyn Fn(usize) -> f64> = match k % 3 {
                     0 => {
                         tree.within(q[0], du, &CentroidDistance(qc), dc, |p| found.push(p));
-                        Box::new(|p| euclid_m(&qc, features_of(tree.point(p))))
+                        Box::new(|p| euclid_m(&qc, &features_of(&tree.point(p))))
                     }
                     1 => {
                         tree.within(q[0], du, &Shrunk(qc), dc, |p| found.push(p));
-                        Box::new(|p| euclid_m(&qc, features_of(tree.point(p))) - 0.5 * tree.radii_m[p])
+                        Box::new(|p| euclid_m(&qc, &features_of(&tree.point(p))) - 0.5 * tree.radii_m[p])
                     }
                     _ => {
                         tree.within(q[0], du, &Anywhere, dc, |p| found.push(p));
@@ -645,9 +888,9 @@ mod tests {
         for n in [1, 2, 40, 900] {
             let (tree, _) = KdTree::build(random_points(&mut rng, n));
             for _ in 0..50 {
-                let qc = *features_of(&random_points(&mut rng, 1)[0].point);
+                let qc = features_of(&random_points(&mut rng, 1)[0].point);
                 // The "true" distance is the centroid distance; a shrunk bound must still find it.
-                let dist = |p: usize| euclid_m(&qc, features_of(tree.point(p)));
+                let dist = |p: usize| euclid_m(&qc, &features_of(&tree.point(p)));
                 let expected = (0..tree.len())
                     .map(|p| (dist(p), p))
                     .fold((f64::INFINITY, usize::MAX), |a, b| if b < a { b } else { a });

@@ -19,7 +19,7 @@ use super::centroid::{
     is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, GroupWeights, Shape, TREE_SAMPLES,
 };
 use super::entry::{Action, SeqLock, Source};
-use super::kdtree::{KdTree, Placed};
+use super::kdtree::{KdTree, LowerBound, Placed, LEAF_SIZE};
 use super::parallel::{in_parallel, join, spawn_if};
 use super::qbound::{best_q, eligible, Kind, QBounds};
 use super::query::{Found, Query};
@@ -351,11 +351,23 @@ impl Segment {
     /// Whether tree position `i` may be ε-close, by the cheap bounds alone.
     fn may_be_close_at(&self, query: &Query, prepared: &Prepared, i: usize) -> bool {
         let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
+        self.tree.point_may_be(i, query.u_mps(), eps_u, &prepared.bound, eps_l)
+            && self.sampled_within(query, prepared, i)
+    }
+
+    /// Whether tree position `i`, its runs' bound passed, may be ε-close by
+    /// its speed and the recomputed eq (16).
+    fn close_after_runs(&self, query: &Query, prepared: &Prepared, i: usize) -> bool {
         // "Not greater than ε", like every test here: a NaN ε rejects nothing.
-        self.tree.point_may_be(i, query.u_mps(), eps_u, &prepared.bound, eps_l) && {
-            let bound_m = query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m;
-            bound_m.partial_cmp(&eps_l) != Some(std::cmp::Ordering::Greater)
-        }
+        let du_mps = (query.u_mps() - self.tree.u_mps(i)).abs();
+        du_mps.partial_cmp(&query.closure.epsilon_u_mps) != Some(std::cmp::Ordering::Greater)
+            && self.sampled_within(query, prepared, i)
+    }
+
+    /// Whether the recomputed eq (16) to tree position `i`, minus its slack, is within ε_λ.
+    fn sampled_within(&self, query: &Query, prepared: &Prepared, i: usize) -> bool {
+        let bound_m = query.approx_dlambda_m(&self.shapes[i]) - prepared.slack_m;
+        bound_m.partial_cmp(&query.closure.epsilon_lambda_m) != Some(std::cmp::Ordering::Greater)
     }
 
     /// Eq (15)–(16) from the query to regular entry i, as core computes it.
@@ -376,11 +388,33 @@ impl Segment {
         wanted: impl Fn(f64) -> bool,
         mut measured: impl FnMut(usize, StateDistance),
     ) {
-        for i in self.tree.positions(node) {
-            if !wanted(self.q_bounds.point(i, kind)) || !self.may_be_close_at(query, prepared, i) {
-                continue;
+        let positions = self.tree.positions(node);
+        let Some(lanes) = prepared.bound.lanes() else {
+            for i in positions {
+                if wanted(self.q_bounds.point(i, kind)) && self.may_be_close_at(query, prepared, i) {
+                    measured(i, self.distance_at(query, i));
+                }
             }
-            measured(i, self.distance_at(query, i));
+            return;
+        };
+        // The Q test first: a leaf none of whose points could win is not read.
+        let mut want = [false; LEAF_SIZE];
+        for (w, i) in want.iter_mut().zip(positions.clone()) {
+            *w = wanted(self.q_bounds.point(i, kind));
+        }
+        if !want.contains(&true) {
+            return;
+        }
+        let mut out = [0.0; LEAF_SIZE];
+        let (positions, runs_m) = self.tree.leaf_runs_m(node, lanes, &mut out);
+        let limit = lanes.limit(query.closure.epsilon_lambda_m);
+        for ((i, &d), &w) in positions.zip(runs_m).zip(&want) {
+            // `d <= limit` would drop every point for a NaN limit (a NaN ε), which prunes nothing.
+            if w && d.partial_cmp(&limit) != Some(std::cmp::Ordering::Greater)
+                && self.close_after_runs(query, prepared, i)
+            {
+                measured(i, self.distance_at(query, i));
+            }
         }
     }
 

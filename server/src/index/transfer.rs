@@ -28,7 +28,7 @@
 use super::centroid::{
     euclid_m, group, group_distance_m, mean_of_groups, slack_m, CentroidWeights, Features, GROUPS, TREE_SAMPLES,
 };
-use super::kdtree::{box_distance_m, LowerBound};
+use super::kdtree::{box_distance_m, LaneQuery, LowerBound, LANE_ROUNDING};
 use swoop_core::bezier::bernstein;
 use swoop_core::maneuver::SHAPE_POINTS;
 
@@ -134,6 +134,8 @@ pub(crate) struct ShapeBound {
     sigma: f64,
     tree_slack_m: f64,
     own_slack_m: f64,
+    /// The runs' bound in f32, when it applies.
+    lanes: Option<LaneQuery>,
 }
 
 impl ShapeBound {
@@ -141,15 +143,21 @@ impl ShapeBound {
     /// its centroid at its own sample count; `magnitude_m`: largest
     /// |coordinate| of the query and the segment.
     pub fn new(tb: &TreeBound, tree_features: Features, own_centroid_m: [f64; 3], magnitude_m: f64) -> Self {
+        // Points' features reach the bounds rounded to f32 (`kdtree`): each
+        // run's centroid, and their mean, moves by at most √3 roundings.
+        let rounding_m = 2.0 * LANE_ROUNDING * (1.0 + magnitude_m);
+        let runs = tb.samples == TREE_SAMPLES;
+        let tree_slack_m = tb.tree_slack_m(magnitude_m) + rounding_m;
         Self {
             tree_centroid_m: mean_of_groups(&tree_features),
             tree_features,
             own_centroid_m,
-            runs: tb.samples == TREE_SAMPLES,
+            runs,
             gamma: tb.gamma,
             sigma: tb.sigma,
-            tree_slack_m: tb.tree_slack_m(magnitude_m),
-            own_slack_m: slack_m(tb.samples, magnitude_m) + slack_m(TREE_SAMPLES, magnitude_m),
+            tree_slack_m,
+            own_slack_m: slack_m(tb.samples, magnitude_m) + slack_m(TREE_SAMPLES, magnitude_m) + rounding_m,
+            lanes: runs.then(|| LaneQuery::new(&tree_features, tree_slack_m, magnitude_m)),
         }
     }
 
@@ -195,6 +203,10 @@ impl LowerBound for ShapeBound {
             euclid_m(&self.own_centroid_m, &centroid_m)
         };
         self.combine(euclid_m(&self.tree_centroid_m, &centroid_m), own, radius_m)
+    }
+
+    fn lanes(&self) -> Option<&LaneQuery> {
+        self.lanes.as_ref()
     }
 }
 

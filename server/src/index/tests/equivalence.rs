@@ -154,10 +154,12 @@ fn non_finite_and_huge_values_match_brute_force() {
     // Stored states that defeat bounds: NaN (also in the first state by id,
     // which core's nearest scan then never leaves), infinite, astronomically far.
     type Spoil = fn(&mut ManeuverState);
-    let spoils: [(usize, Spoil); 5] = [
+    let spoils: [(usize, Spoil); 6] = [
         (3, |s| s.shape_m[2].x = f64::NAN),
         (40, |s| s.entry_speed_mps = f64::INFINITY),
         (77, |s| s.shape_m[4].y = 1e200),
+        // Finite in f64, beyond what the trees' f32 features hold with their squares.
+        (90, |s| s.shape_m[3].x = -1e20),
         (120, |s| s.entry_speed_mps = f64::NAN),
         (0, |s| s.shape_m[1].z = f64::NAN),
     ];
