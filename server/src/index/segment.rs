@@ -376,7 +376,7 @@ impl Segment {
     }
 
     /// Calls `measured(entry, distance)` for every entry of the leaf `node`
-    /// whose best eligible Q passes `wanted` (asked first) and which the
+    /// whose best eligible Q passes `wanted` and which the
     /// cheap bounds cannot prove farther than ε: the ones whose distance
     /// was computed, ε-close or not.
     pub fn measure_leaf(
@@ -397,20 +397,16 @@ impl Segment {
             }
             return;
         };
-        // The Q test first: a leaf none of whose points could win is not read.
-        let mut want = [false; LEAF_SIZE];
-        for (w, i) in want.iter_mut().zip(positions.clone()) {
-            *w = wanted(self.q_bounds.point(i, kind));
-        }
-        if !want.contains(&true) {
-            return;
-        }
+        // The shape first, in SIMD over the whole leaf: few points pass it,
+        // and only theirs are the Q and speed read (the leaf's own Q bound
+        // already says some point may win).
         let mut out = [0.0; LEAF_SIZE];
         let (positions, runs_m) = self.tree.leaf_runs_m(node, lanes, &mut out);
         let limit = lanes.limit(query.closure.epsilon_lambda_m);
-        for ((i, &d), &w) in positions.zip(runs_m).zip(&want) {
+        for (i, &d) in positions.zip(runs_m) {
             // `d <= limit` would drop every point for a NaN limit (a NaN ε), which prunes nothing.
-            if w && d.partial_cmp(&limit) != Some(std::cmp::Ordering::Greater)
+            if d.partial_cmp(&limit) != Some(std::cmp::Ordering::Greater)
+                && wanted(self.q_bounds.point(i, kind))
                 && self.close_after_runs(query, prepared, i)
             {
                 measured(i, self.distance_at(query, i));
