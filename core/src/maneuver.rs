@@ -41,10 +41,9 @@ impl ManeuverState {
     /// the two shape curves sampled at `samples` evenly spaced parameters.
     pub fn distance(&self, other: &ManeuverState, samples: usize) -> StateDistance {
         let samples = samples.max(2);
-        let (a, b) = (self.curve(), other.curve());
         let total: f64 = (0..samples)
             .map(|i| i as f64 / (samples - 1) as f64)
-            .map(|t| (a.eval(t) - b.eval(t)).norm())
+            .map(|t| (shape_at(&self.shape_m, t) - shape_at(&other.shape_m, t)).norm())
             .sum();
         StateDistance {
             du_mps: (self.entry_speed_mps - other.entry_speed_mps).abs(),
@@ -65,6 +64,20 @@ impl ManeuverState {
     pub fn is_finite(&self) -> bool {
         self.entry_speed_mps.is_finite() && self.shape_m.iter().all(|p| p.iter().all(|c| c.is_finite()))
     }
+}
+
+/// The shape curve at `t`: [`Bezier3::eval`]'s de Casteljau, operation for
+/// operation (so the same bits), on the fixed control points without the
+/// curve's allocation — eq (16) runs it for every state a lookup compares.
+fn shape_at(shape_m: &[Vector3<f64>; SHAPE_POINTS], t: f64) -> Vector3<f64> {
+    let t = t.clamp(0.0, 1.0);
+    let mut buf = *shape_m;
+    for level in 1..SHAPE_POINTS {
+        for i in 0..SHAPE_POINTS - level {
+            buf[i] = buf[i] * (1.0 - t) + buf[i + 1] * t;
+        }
+    }
+    buf[0]
 }
 
 /// The canonical frame of a turn: where it starts and which way it faces.
@@ -243,6 +256,24 @@ mod tests {
 
     fn times(p: &[Vector3<f64>]) -> Vec<f64> {
         (0..p.len()).map(|i| i as f64 * 0.01).collect()
+    }
+
+    #[test]
+    fn the_shape_is_evaluated_to_the_bit_as_its_bezier_curve_evaluates_it() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for k in 0..500 {
+            let scale = [1e-3, 1.0, 1e3][k % 3];
+            let state = ManeuverState {
+                entry_speed_mps: 1.0,
+                shape_m: std::array::from_fn(|_| Vector3::from_fn(|_, _| rng.random_range(-scale..scale))),
+            };
+            let curve = state.curve();
+            for t in [-0.5, 0.0, 1e-9, 0.25, rng.random_range(0.0..1.0), 0.999, 1.0, 2.0] {
+                let (fast, slow) = (shape_at(&state.shape_m, t), curve.eval(t));
+                assert_eq!(fast.map(f64::to_bits), slow.map(f64::to_bits), "t = {t}");
+            }
+        }
     }
 
     #[test]
