@@ -101,6 +101,23 @@ impl LaneQuery {
         }
     }
 
+    /// The runs' bound for a box, computed in f32 like a lane's distance
+    /// (the box's bounds are f32 already) and within the same slack of it.
+    fn of_box(&self, lo: &Bounds, hi: &Bounds) -> f64 {
+        let q = &self.features;
+        let mut total = 0.0f32;
+        for g in 0..GROUPS {
+            let mut square = 0.0f32;
+            for k in 3 * g..3 * g + 3 {
+                // At most one of the two is positive: lo ≤ hi.
+                let gap = (lo[k + 1] - q[k]).max(0.0) + (q[k] - hi[k + 1]).max(0.0);
+                square += gap * gap;
+            }
+            total += square.sqrt();
+        }
+        f64::from(total * (1.0 / GROUPS as f32)) - self.slack_m
+    }
+
     /// The f32 a lane's distance must exceed to prove the point's bound
     /// above `limit_m`: the limit plus the slack, rounded up (NaN for a NaN
     /// limit, which no distance exceeds: NaN prunes nothing).
@@ -162,6 +179,9 @@ impl Node {
     }
 
     fn bound(&self, b: &impl LowerBound) -> f64 {
+        if let Some(lanes) = b.lanes() {
+            return lanes.of_box(&self.lo, &self.hi);
+        }
         let widen = |v: &Bounds| -> Features { std::array::from_fn(|k| f64::from(v[k + 1])) };
         b.of_node(&widen(&self.lo), &widen(&self.hi), self.max_radius_m)
     }
@@ -826,6 +846,17 @@ mod tests {
                             lanes.slack_m
                         );
                         assert!(d <= lanes.limit(exact), "a lane proved {exact} farther than itself");
+                    }
+                }
+                // Every node's box bound, the same way, is below each of its points'.
+                for (n, node) in tree.nodes.iter().enumerate() {
+                    let bound_m = lanes.of_box(&node.lo, &node.hi);
+                    for position in tree.positions(n as u32) {
+                        let exact = group_distance_m(&q, &features_of(&pts[order[position] as usize].point));
+                        assert!(
+                            bound_m <= exact,
+                            "scale {scale}: node {n} bound {bound_m} above {exact}"
+                        );
                     }
                 }
             }
