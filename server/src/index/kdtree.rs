@@ -119,11 +119,22 @@ impl LaneQuery {
     }
 
     /// The f32 a lane's distance must exceed to prove the point's bound
-    /// above `limit_m`: the limit plus the slack, rounded up (NaN for a NaN
-    /// limit, which no distance exceeds: NaN prunes nothing).
+    /// above `limit_m`: the limit plus the slack, rounded up (+∞ for a NaN
+    /// limit, which prunes nothing).
     pub fn limit(&self, limit_m: f64) -> f32 {
-        outward(limit_m + self.slack_m, false)
+        let limit = outward(limit_m + self.slack_m, false);
+        if limit.is_nan() {
+            f32::INFINITY
+        } else {
+            limit
+        }
     }
+}
+
+/// Whether any of a leaf's distances is within `limit`: one pass the
+/// compiler vectorises, so a leaf no point of which passes costs no loop.
+pub(crate) fn any_within(runs_m: &[f32], limit: f32) -> bool {
+    runs_m.iter().filter(|&&d| d <= limit).count() > 0
 }
 
 /// A lower bound of the caller's distance from its query to stored points,
@@ -505,6 +516,9 @@ impl KdTree {
                 let mut out = [0.0; LEAF_SIZE];
                 let (positions, runs_m) = self.leaf_runs_m(node_index, lanes, &mut out);
                 let mut limit = lanes.limit(best_m);
+                if !any_within(runs_m, limit) {
+                    continue;
+                }
                 for (position, &d) in positions.zip(runs_m) {
                     if d > limit {
                         continue;

@@ -19,7 +19,7 @@ use super::centroid::{
     is_regular, magnitude_m, radius_m, shape_of, slack_m, CentroidWeights, GroupWeights, Shape, TREE_SAMPLES,
 };
 use super::entry::{Action, SeqLock, Source};
-use super::kdtree::{KdTree, LowerBound, Placed, LEAF_SIZE};
+use super::kdtree::{any_within, KdTree, LowerBound, Placed, LEAF_SIZE};
 use super::parallel::{in_parallel, join, spawn_if};
 use super::qbound::{best_q, eligible, Kind, QBounds};
 use super::query::{Found, Query};
@@ -403,12 +403,11 @@ impl Segment {
         let mut out = [0.0; LEAF_SIZE];
         let (positions, runs_m) = self.tree.leaf_runs_m(node, lanes, &mut out);
         let limit = lanes.limit(query.closure.epsilon_lambda_m);
+        if !any_within(runs_m, limit) {
+            return;
+        }
         for (i, &d) in positions.zip(runs_m) {
-            // `d <= limit` would drop every point for a NaN limit (a NaN ε), which prunes nothing.
-            if d.partial_cmp(&limit) != Some(std::cmp::Ordering::Greater)
-                && wanted(self.q_bounds.point(i, kind))
-                && self.close_after_runs(query, prepared, i)
-            {
+            if d <= limit && wanted(self.q_bounds.point(i, kind)) && self.close_after_runs(query, prepared, i) {
                 measured(i, self.distance_at(query, i));
             }
         }
