@@ -12,14 +12,16 @@
 //! (`confident`) finds a region's likely winners in one leaf and can rule
 //! the rest of the region out by its lower Q bound.
 //!
-//! Features are held in f32, each leaf's as one block of columns, so a
-//! leaf's point bounds are computed a point per SIMD lane from one
-//! contiguous read ([`KdTree::leaf_runs_m`]): a lookup's time goes to
-//! loading points more than to their arithmetic. Boxes are rounded outward,
-//! so they hold the f64 features and their f32 roundings both; a point's
-//! f32 features are within [`LANE_ROUNDING`] (relative) of the f64 ones,
-//! which bounds built on them charge to their slack. Entry speeds stay f64,
-//! so |Δu| is exact.
+//! A leaf's features are held as 8-bit codes against its box, one block of
+//! columns per leaf (12 bytes a point), and its point bounds are computed a
+//! point per SIMD lane, in f32, from one contiguous read
+//! ([`KdTree::leaf_runs_m`]): a lookup's time goes to loading points more
+//! than to their arithmetic. Each leaf records how far its codes may read
+//! from the f64 features (its spread, measured at the build) and every
+//! bound on them takes that off. Boxes are f32 rounded outward, so they
+//! hold the f64 features; bounds computed in f32 charge their rounding
+//! ([`LANE_ROUNDING`]) to their slack. Entry speeds stay f64, so |Δu| is
+//! exact.
 //!
 //! The tree knows nothing of eq (16): callers bring a [`LowerBound`] that
 //! turns boxes and points into lower bounds of their distance. Two queries:
@@ -90,10 +92,12 @@ impl LaneQuery {
     /// their runs' distance minus `bound_slack_m`, with every coordinate of
     /// either within `magnitude_m`.
     ///
-    /// A lane's distance is within 30·2⁻²⁴·magnitude of the f64 one (each
-    /// feature rounded once, each difference, square, sum and root once,
-    /// at most 4·2⁻²⁴·magnitude per coordinate difference, 16·2⁻²⁴ per
-    /// run's norm, 4·2⁻²⁴ relative on the sum of four): twice that is taken.
+    /// A lane's distance, less its leaf's correction for the codes, is
+    /// within 30·2⁻²⁴·magnitude of the f64 distance to the values the codes
+    /// read as (the query's features rounded once, each difference, square,
+    /// sum and root once: at most 4·2⁻²⁴·magnitude per coordinate
+    /// difference, 16·2⁻²⁴ per run's norm, 4·2⁻²⁴ relative on the sum of
+    /// four, one more rounding for the correction): twice that is taken.
     pub fn new(features: &Features, bound_slack_m: f64, magnitude_m: f64) -> LaneQuery {
         LaneQuery {
             features: features.map(|f| f as f32),
@@ -143,7 +147,9 @@ pub(crate) fn any_within(runs_m: &[f32], limit: f32) -> bool {
 pub(crate) trait LowerBound {
     /// For any point of a node: features within the box `lo..=hi`, radii up to `max_radius_m`.
     fn of_node(&self, lo: &Features, hi: &Features, max_radius_m: f64) -> f64;
-    fn of_point(&self, features: &Features, radius_m: f64) -> f64;
+    /// For a point whose features are within `spread_m` of `features` in
+    /// every coordinate (the tree holds them as 8-bit codes).
+    fn of_point(&self, features: &Features, radius_m: f64, spread_m: f64) -> f64;
 
     /// The f32 form of [`LowerBound::of_point`] when it is the runs' distance
     /// minus a slack; `None` (the default) where it is not.
@@ -162,7 +168,7 @@ pub(crate) fn box_distance_m<const N: usize>(c: &[f64; N], lo: &[f64; N], hi: &[
     sum.sqrt()
 }
 
-/// Relative error of a feature rounded to f32 (half an f32 ulp, 2⁻²⁴).
+/// Relative error of a value rounded to f32 (half an f32 ulp, 2⁻²⁴).
 pub(crate) const LANE_ROUNDING: f64 = 1.0 / (1u64 << 24) as f64;
 
 /// A node's box, u then the features, rounded outward to f32.
@@ -208,14 +214,55 @@ fn gap(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-/// The runs' distances from `q` to the points of one leaf block (`out.len()` of them).
-fn runs_m(block: &[f32], q: &[f32; FEATURES], out: &mut [f32]) {
+/// How a leaf's features are coded: feature k of a point is `base[k] +
+/// code · step[k]` (computed in f32 as written), within `spread_m` of the
+/// f64 feature in every coordinate; `correction_m` (√3 · spread, rounded
+/// up) is what that moves the runs' distance by at most.
+#[derive(Debug, Clone, Copy, Default)]
+struct LeafCode {
+    base: [f32; FEATURES],
+    step: [f32; FEATURES],
+    spread_m: f64,
+    correction_m: f32,
+}
+
+impl LeafCode {
+    /// The coding of a leaf whose (f32, outward) box is `lo..=hi`.
+    fn of_box(lo: &Bounds, hi: &Bounds) -> LeafCode {
+        LeafCode {
+            base: std::array::from_fn(|k| lo[k + 1]),
+            step: std::array::from_fn(|k| ((f64::from(hi[k + 1]) - f64::from(lo[k + 1])) / 255.0) as f32),
+            spread_m: 0.0,
+            correction_m: 0.0,
+        }
+    }
+
+    /// The code of feature k's value `x` (nearest; any code is correct, as
+    /// the spread is measured).
+    fn code(&self, k: usize, x: f64) -> u8 {
+        let step = f64::from(self.step[k]);
+        if step > 0.0 {
+            ((x - f64::from(self.base[k])) / step).round().clamp(0.0, 255.0) as u8
+        } else {
+            0
+        }
+    }
+
+    /// Feature k of code `c`, exactly as the kernel computes it.
+    #[inline(always)]
+    fn value(&self, k: usize, c: u8) -> f32 {
+        self.base[k] + f32::from(c) * self.step[k]
+    }
+}
+
+/// The runs' distances from `q` to the points of one leaf's codes (`out.len()` of them).
+fn runs_m(codes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { runs_m_avx2(block, q, out) };
+        return unsafe { runs_m_avx2(codes, leaf, q, out) };
     }
-    runs_m_lanes(block, q, out);
+    runs_m_lanes(codes, leaf, q, out);
 }
 
 /// [`runs_m`] compiled for AVX2: eight lanes where the baseline has four.
@@ -223,26 +270,31 @@ fn runs_m(block: &[f32], q: &[f32; FEATURES], out: &mut [f32]) {
 /// same results.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn runs_m_avx2(block: &[f32], q: &[f32; FEATURES], out: &mut [f32]) {
-    runs_m_lanes(block, q, out);
+fn runs_m_avx2(codes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f32]) {
+    runs_m_lanes(codes, leaf, q, out);
 }
 
 /// [`runs_m`] written so the compiler gives each point a SIMD lane.
 #[inline(always)]
-fn runs_m_lanes(block: &[f32], q: &[f32; FEATURES], out: &mut [f32]) {
+fn runs_m_lanes(codes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f32]) {
     let len = out.len();
     out.fill(0.0);
     for g in 0..GROUPS {
-        let column = |c: usize| &block[(3 * g + c) * len..(3 * g + c + 1) * len];
+        let column = |c: usize| &codes[(3 * g + c) * len..(3 * g + c + 1) * len];
         let (xs, ys, zs) = (column(0), column(1), column(2));
-        let [qx, qy, qz] = [0, 1, 2].map(|c| q[3 * g + c]);
-        for (((o, x), y), z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
-            let (dx, dy, dz) = (x - qx, y - qy, z - qz);
+        let k = 3 * g;
+        let [qx, qy, qz] = [q[k], q[k + 1], q[k + 2]];
+        for (((o, &x), &y), &z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
+            let (dx, dy, dz) = (
+                leaf.value(k, x) - qx,
+                leaf.value(k + 1, y) - qy,
+                leaf.value(k + 2, z) - qz,
+            );
             *o += (dx * dx + dy * dy + dz * dz).sqrt();
         }
     }
     for o in out.iter_mut() {
-        *o *= 1.0 / GROUPS as f32;
+        *o = *o * (1.0 / GROUPS as f32) - leaf.correction_m;
     }
 }
 
@@ -274,10 +326,12 @@ fn next_f32(r: f32, up: bool) -> f32 {
 pub(crate) struct KdTree {
     /// Entry speeds in tree order: each node's points are contiguous.
     u_mps: Vec<f64>,
-    /// The features in f32, a block per leaf: the leaf over positions
-    /// `start..start + len` holds feature k of position `start + j` at
-    /// `FEATURES * start + k * len + j`.
-    lanes: Vec<f32>,
+    /// The features as 8-bit codes, a block per leaf: the leaf over
+    /// positions `start..start + len` holds feature k of position
+    /// `start + j` at `FEATURES * start + k * len + j`.
+    codes: Vec<u8>,
+    /// Per node, how its codes read (leaves only; default for the rest).
+    leaf_codes: Vec<LeafCode>,
     radii_m: Vec<f64>,
     /// `nodes[0]` is the root (when there are points).
     nodes: Vec<Node>,
@@ -334,19 +388,28 @@ impl KdTree {
                 }
             }
         }
-        let mut lanes = vec![0.0f32; FEATURES * items.len()];
-        for node in nodes.iter().filter(|n| n.is_leaf()) {
+        let mut codes = vec![0u8; FEATURES * items.len()];
+        let mut leaf_codes = vec![LeafCode::default(); nodes.len()];
+        for (node, leaf) in nodes.iter().zip(leaf_codes.iter_mut()).filter(|(n, _)| n.is_leaf()) {
             let (start, len) = (node.start as usize, (node.end - node.start) as usize);
-            let block = &mut lanes[FEATURES * start..FEATURES * (start + len)];
+            let block = &mut codes[FEATURES * start..FEATURES * (start + len)];
+            *leaf = LeafCode::of_box(&node.lo, &node.hi);
+            let mut spread_m: f64 = 0.0;
             for (j, item) in items[start..start + len].iter().enumerate() {
                 for k in 0..FEATURES {
-                    block[k * len + j] = item.placed.point[k + 1] as f32;
+                    let x = item.placed.point[k + 1];
+                    let c = leaf.code(k, x);
+                    block[k * len + j] = c;
+                    spread_m = spread_m.max((x - f64::from(leaf.value(k, c))).abs());
                 }
             }
+            leaf.spread_m = spread_m;
+            leaf.correction_m = outward(3f64.sqrt() * spread_m * (1.0 + 1e-9), false);
         }
         let tree = KdTree {
             u_mps: items.iter().map(|i| i.placed.point[0]).collect(),
-            lanes,
+            codes,
+            leaf_codes,
             radii_m: items.iter().map(|i| i.placed.radius_m).collect(),
             nodes,
             parents,
@@ -364,18 +427,21 @@ impl KdTree {
         self.u_mps[position]
     }
 
-    /// The f32 features of the point at `position`, widened.
-    fn features(&self, position: usize) -> Features {
-        let leaf = &self.nodes[self.leaf_of[position] as usize];
+    /// The features of the point at `position` as its codes read, and
+    /// their spread (how far from the f64 features they may be).
+    fn features(&self, position: usize) -> (Features, f64) {
+        let node = self.leaf_of[position] as usize;
+        let (leaf, code) = (&self.nodes[node], &self.leaf_codes[node]);
         let (start, len) = (leaf.start as usize, (leaf.end - leaf.start) as usize);
-        let block = &self.lanes[FEATURES * start..FEATURES * (start + len)];
-        std::array::from_fn(|k| f64::from(block[k * len + position - start]))
+        let block = &self.codes[FEATURES * start..FEATURES * (start + len)];
+        let features = std::array::from_fn(|k| f64::from(code.value(k, block[k * len + position - start])));
+        (features, code.spread_m)
     }
 
-    /// The runs' distance (`centroid::group_distance_m`) from `query`
-    /// (features in f32) to each point of the leaf `node`, computed in f32,
-    /// into `out[..len]`; returns the leaf's positions. Within
-    /// [`LaneQuery::slack_m`] of the f64 distance of the f64 features.
+    /// A lower bound of the runs' distance (`centroid::group_distance_m`)
+    /// from `query` to each point of the leaf `node`, from its codes and
+    /// in f32, into `out[..len]`; returns the leaf's positions. At most
+    /// [`LaneQuery::slack_m`] above the f64 distance of the f64 features.
     pub fn leaf_runs_m<'o>(
         &self,
         node: u32,
@@ -384,9 +450,9 @@ impl KdTree {
     ) -> (std::ops::Range<usize>, &'o [f32]) {
         let n = &self.nodes[node as usize];
         let (start, len) = (n.start as usize, (n.end - n.start) as usize);
-        let block = &self.lanes[FEATURES * start..FEATURES * (start + len)];
+        let codes = &self.codes[FEATURES * start..FEATURES * (start + len)];
         let out = &mut out[..len];
-        runs_m(block, &query.features, out);
+        runs_m(codes, &self.leaf_codes[node as usize], &query.features, out);
         (start..start + len, out)
     }
 
@@ -431,14 +497,16 @@ impl KdTree {
         bound: &impl LowerBound,
         max_d_m: f64,
     ) -> bool {
-        !((u_mps - self.u_mps[position]).abs() > max_du_mps
-            || bound.of_point(&self.features(position), self.radii_m[position]) > max_d_m)
+        !((u_mps - self.u_mps[position]).abs() > max_du_mps || {
+            let (features, spread_m) = self.features(position);
+            bound.of_point(&features, self.radii_m[position], spread_m) > max_d_m
+        })
     }
 
     /// The point at `position` as the tree holds it (features rounded to f32).
     #[cfg(test)]
     pub fn point(&self, position: usize) -> Point {
-        let f = self.features(position);
+        let (f, _) = self.features(position);
         std::array::from_fn(|k| if k == 0 { self.u_mps[position] } else { f[k - 1] })
     }
 
@@ -529,7 +597,8 @@ impl KdTree {
                 continue;
             }
             for position in node.start as usize..node.end as usize {
-                if bound.of_point(&self.features(position), self.radii_m[position]) > best_m {
+                let (features, spread_m) = self.features(position);
+                if bound.of_point(&features, self.radii_m[position], spread_m) > best_m {
                     continue;
                 }
                 best_m = visit(position);
@@ -731,7 +800,8 @@ mod tests {
             box_distance_m(&self.0, lo, hi)
         }
 
-        fn of_point(&self, features: &Features, _radius_m: f64) -> f64 {
+        // The tests' truth is the features as the tree reads them: no spread.
+        fn of_point(&self, features: &Features, _radius_m: f64, _spread_m: f64) -> f64 {
             euclid_m(&self.0, features)
         }
     }
@@ -744,7 +814,7 @@ mod tests {
             0.0
         }
 
-        fn of_point(&self, _features: &Features, _radius_m: f64) -> f64 {
+        fn of_point(&self, _features: &Features, _radius_m: f64, _spread_m: f64) -> f64 {
             0.0
         }
     }
@@ -757,7 +827,7 @@ mod tests {
             box_distance_m(&self.0, lo, hi) - 0.5 * max_radius_m
         }
 
-        fn of_point(&self, c: &Features, radius_m: f64) -> f64 {
+        fn of_point(&self, c: &Features, radius_m: f64, _spread_m: f64) -> f64 {
             euclid_m(&self.0, c) - 0.5 * radius_m
         }
     }
@@ -830,7 +900,7 @@ mod tests {
     }
 
     #[test]
-    fn a_leafs_f32_distances_stay_within_their_slack_of_the_f64_ones() {
+    fn a_leafs_coded_distances_are_lower_bounds_within_their_slack_and_correction() {
         use super::super::centroid::group_distance_m;
         let mut rng = ChaCha8Rng::seed_from_u64(16);
         for scale in [1e-3, 1.0, 10.0, 1e3, 1e6, 1e15] {
@@ -852,14 +922,19 @@ mod tests {
                 for leaf in (0..tree.node_count() as u32).filter(|&n| tree.children(n).is_none()) {
                     let mut out = [0.0; LEAF_SIZE];
                     let (positions, runs_m) = tree.leaf_runs_m(leaf, &lanes, &mut out);
+                    let correction_m = f64::from(tree.leaf_codes[leaf as usize].correction_m);
                     for (position, &d) in positions.zip(runs_m) {
                         let exact = group_distance_m(&q, &features_of(&pts[order[position] as usize].point));
                         assert!(
-                            (f64::from(d) - exact).abs() <= lanes.slack_m,
-                            "scale {scale}: {d} vs {exact} (slack {})",
+                            d <= lanes.limit(exact),
+                            "scale {scale}: a lane proved {exact} farther than {d}"
+                        );
+                        // And useful: the codes cost at most twice their correction.
+                        assert!(
+                            exact - f64::from(d) <= lanes.slack_m + 2.0 * correction_m,
+                            "scale {scale}: {d} vs {exact} (slack {}, correction {correction_m})",
                             lanes.slack_m
                         );
-                        assert!(d <= lanes.limit(exact), "a lane proved {exact} farther than itself");
                     }
                 }
                 // Every node's box bound, the same way, is below each of its points'.
@@ -886,10 +961,20 @@ mod tests {
         seen.sort_unstable();
         assert_eq!(seen, (0..1000).collect::<Vec<u32>>());
         for (position, &i) in order.iter().enumerate() {
-            // The features as the tree holds them, in f32.
-            let given = pts[i as usize].point;
-            let rounded: Point = std::array::from_fn(|k| if k == 0 { given[0] } else { f64::from(given[k] as f32) });
-            assert_eq!(tree.point(position), rounded);
+            // The features as the tree's codes read them: within the leaf's spread.
+            let (given, held) = (pts[i as usize].point, tree.point(position));
+            let spread_m = tree.features(position).1;
+            assert_eq!(held[0], given[0]);
+            assert!(
+                (1..DIM).all(|k| (held[k] - given[k]).abs() <= spread_m),
+                "{held:?} {given:?}"
+            );
+            // A 255th of the leaf's range, and a little rounding.
+            let leaf = &tree.nodes[tree.leaf_of(position) as usize];
+            let widest = (1..DIM)
+                .map(|k| f64::from(leaf.hi[k]) - f64::from(leaf.lo[k]))
+                .fold(0.0, f64::max);
+            assert!(spread_m <= widest / 255.0, "spread {spread_m} in a leaf {widest} wide");
             assert_eq!(tree.radii_m[position], pts[i as usize].radius_m);
         }
     }

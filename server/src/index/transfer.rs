@@ -192,17 +192,20 @@ impl LowerBound for ShapeBound {
         self.combine(box_distance_m(&self.tree_centroid_m, &lo, &hi), own, max_radius_m)
     }
 
-    fn of_point(&self, features: &Features, radius_m: f64) -> f64 {
+    fn of_point(&self, features: &Features, radius_m: f64, spread_m: f64) -> f64 {
+        // Features off by at most `spread_m` a coordinate move each run's
+        // centroid, and their mean, by at most √3 of it.
+        let moved_m = 3f64.sqrt() * spread_m * (1.0 + 1e-9);
         if self.runs {
-            return self.combine(group_distance_m(&self.tree_features, features), 0.0, radius_m);
+            return self.combine(group_distance_m(&self.tree_features, features) - moved_m, 0.0, radius_m);
         }
         let centroid_m = mean_of_groups(features);
         let own = if self.sigma == 0.0 {
             0.0
         } else {
-            euclid_m(&self.own_centroid_m, &centroid_m)
+            euclid_m(&self.own_centroid_m, &centroid_m) - moved_m
         };
-        self.combine(euclid_m(&self.tree_centroid_m, &centroid_m), own, radius_m)
+        self.combine(euclid_m(&self.tree_centroid_m, &centroid_m) - moved_m, own, radius_m)
     }
 
     fn lanes(&self) -> Option<&LaneQuery> {
@@ -356,9 +359,14 @@ mod tests {
             let magnitude = magnitude_m(&sa).max(magnitude_m(&sb));
             let bound = ShapeBound::new(&tb, runs.features(&sa), own.centroid_m(&sa), magnitude);
             let (fb, cb) = (runs.features(&sb), tree.centroid_m(&sb));
-            let lower = bound.of_point(&fb, radius_m(&sb, &cb));
+            let lower = bound.of_point(&fb, radius_m(&sb, &cb), 0.0);
             let d = a.distance(&b, n).dlambda_m;
             assert!(lower <= d, "n {n}: {lower} > {d}");
+            // Features read off by up to a spread (the tree's codes) bound it too, given the spread.
+            let spread_m = [1e-6, 1e-3, 0.05][k % 3];
+            let off: Features = std::array::from_fn(|i| fb[i] + rng.random_range(-spread_m..=spread_m));
+            let coded = bound.of_point(&off, radius_m(&sb, &cb), spread_m);
+            assert!(coded <= d, "n {n}: {coded} > {d} with spread {spread_m}");
             // The box form is never above the point form for a box around the point.
             let node = bound.of_node(&fb, &fb, radius_m(&sb, &cb));
             assert!(node <= lower + 1e-12);
