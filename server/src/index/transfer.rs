@@ -143,8 +143,8 @@ impl ShapeBound {
     /// its centroid at its own sample count; `magnitude_m`: largest
     /// |coordinate| of the query and the segment.
     pub fn new(tb: &TreeBound, tree_features: Features, own_centroid_m: [f64; 3], magnitude_m: f64) -> Self {
-        // Points' features reach the bounds rounded to f32 (`kdtree`): each
-        // run's centroid, and their mean, moves by at most √3 roundings.
+        // The trees hold boxes and features in f32 (`kdtree`, which charges
+        // their spread and arithmetic itself): a margin of two roundings more.
         let rounding_m = 2.0 * LANE_ROUNDING * (1.0 + magnitude_m);
         let runs = tb.samples == TREE_SAMPLES;
         let tree_slack_m = tb.tree_slack_m(magnitude_m) + rounding_m;
