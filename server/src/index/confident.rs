@@ -137,6 +137,9 @@ pub(crate) fn best_close(segments: &[Arc<Segment>], query: &Query, limit: usize)
             break;
         }
         let s = &segments[segment as usize];
+        if let Some(next) = heap.peek() {
+            segments[next.segment as usize].prefetch_leaf(next.node);
+        }
         match s.children(node) {
             Some(children) => {
                 for child in children {

@@ -214,6 +214,18 @@ fn gap(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// A hint to load the cache line at `p` (nothing where there is no such instruction).
+#[inline(always)]
+fn prefetch(p: *const u8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults, whatever the address; SSE is part of x86-64.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p as *const i8)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 /// How a leaf's features are coded: feature k of a point is `base[k] +
 /// code · step[k]` (computed in f32 as written), within `spread_m` of the
 /// f64 feature in every coordinate; `correction_m` (√3 · spread, rounded
@@ -456,6 +468,20 @@ impl KdTree {
         (start..start + len, out)
     }
 
+    /// Asks the CPU to start loading the codes of `node` if it is a leaf,
+    /// so the next leaf a search opens arrives while it works on this one.
+    pub fn prefetch_leaf(&self, node: u32) {
+        let n = &self.nodes[node as usize];
+        if !n.is_leaf() {
+            return;
+        }
+        prefetch(&self.leaf_codes[node as usize] as *const LeafCode as *const u8);
+        let codes = &self.codes[FEATURES * n.start as usize..FEATURES * n.end as usize];
+        for line in codes.chunks(64) {
+            prefetch(line.as_ptr());
+        }
+    }
+
     pub fn node_count(&self) -> usize {
         self.nodes.len()
     }
@@ -571,6 +597,9 @@ impl KdTree {
             }
             let node_index = node;
             let node = &self.nodes[node as usize];
+            if let Some(next) = heap.peek() {
+                self.prefetch_leaf(next.node);
+            }
             if !node.is_leaf() {
                 for child in node.children {
                     let bound_m = self.nodes[child as usize].bound(bound);

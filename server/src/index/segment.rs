@@ -341,6 +341,11 @@ impl Segment {
         self.tree.children(node)
     }
 
+    /// See [`KdTree::prefetch_leaf`].
+    pub fn prefetch_leaf(&self, node: u32) {
+        self.tree.prefetch_leaf(node);
+    }
+
     /// Whether `node` may hold an ε-close state.
     pub fn may_be_close(&self, query: &Query, prepared: &Prepared, node: u32) -> bool {
         let (eps_u, eps_l) = (query.closure.epsilon_u_mps, query.closure.epsilon_lambda_m);
