@@ -214,6 +214,13 @@ fn gap(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// How far a runs' distance (or a centroid's) moves when every feature
+/// moves by up to `spread_m`: each run's centroid by at most √3 of it
+/// (with a margin for the rounding of this product).
+pub(crate) fn spread_moves_m(spread_m: f64) -> f64 {
+    3f64.sqrt() * spread_m * (1.0 + 1e-9)
+}
+
 /// A hint to load the cache line at `p` (nothing where there is no such instruction).
 #[inline(always)]
 fn prefetch(p: *const u8) {
@@ -240,7 +247,7 @@ struct LeafCode {
 
 impl LeafCode {
     /// The coding of a leaf whose (f32, outward) box is `lo..=hi`.
-    fn of_box(lo: &Bounds, hi: &Bounds) -> LeafCode {
+    fn for_box(lo: &Bounds, hi: &Bounds) -> LeafCode {
         LeafCode {
             base: std::array::from_fn(|k| lo[k + 1]),
             step: std::array::from_fn(|k| ((f64::from(hi[k + 1]) - f64::from(lo[k + 1])) / 255.0) as f32),
@@ -405,7 +412,7 @@ impl KdTree {
         for (node, leaf) in nodes.iter().zip(leaf_codes.iter_mut()).filter(|(n, _)| n.is_leaf()) {
             let (start, len) = (node.start as usize, (node.end - node.start) as usize);
             let block = &mut codes[FEATURES * start..FEATURES * (start + len)];
-            *leaf = LeafCode::of_box(&node.lo, &node.hi);
+            *leaf = LeafCode::for_box(&node.lo, &node.hi);
             let mut spread_m: f64 = 0.0;
             for (j, item) in items[start..start + len].iter().enumerate() {
                 for k in 0..FEATURES {
@@ -416,7 +423,7 @@ impl KdTree {
                 }
             }
             leaf.spread_m = spread_m;
-            leaf.correction_m = outward(3f64.sqrt() * spread_m * (1.0 + 1e-9), false);
+            leaf.correction_m = outward(spread_moves_m(spread_m), false);
         }
         let tree = KdTree {
             u_mps: items.iter().map(|i| i.placed.point[0]).collect(),

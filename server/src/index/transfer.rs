@@ -28,7 +28,7 @@
 use super::centroid::{
     euclid_m, group, group_distance_m, mean_of_groups, slack_m, CentroidWeights, Features, GROUPS, TREE_SAMPLES,
 };
-use super::kdtree::{box_distance_m, LaneQuery, LowerBound, LANE_ROUNDING};
+use super::kdtree::{box_distance_m, spread_moves_m, LaneQuery, LowerBound, LANE_ROUNDING};
 use swoop_core::bezier::bernstein;
 use swoop_core::maneuver::SHAPE_POINTS;
 
@@ -193,9 +193,8 @@ impl LowerBound for ShapeBound {
     }
 
     fn of_point(&self, features: &Features, radius_m: f64, spread_m: f64) -> f64 {
-        // Features off by at most `spread_m` a coordinate move each run's
-        // centroid, and their mean, by at most √3 of it.
-        let moved_m = 3f64.sqrt() * spread_m * (1.0 + 1e-9);
+        // Features off by at most `spread_m` a coordinate (the tree's codes).
+        let moved_m = spread_moves_m(spread_m);
         if self.runs {
             return self.combine(group_distance_m(&self.tree_features, features) - moved_m, 0.0, radius_m);
         }
