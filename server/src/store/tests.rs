@@ -440,12 +440,22 @@ async fn a_bulk_imports_wal_is_cut_back_once_it_starts_over() {
         .await
         .unwrap();
     store.fill_space().await.unwrap();
-    // Whatever checkpoints the import started, one that copies every frame
-    // (no reader holds any), then a write, which starts the WAL over.
-    sqlx::query("PRAGMA wal_checkpoint(PASSIVE)")
-        .execute(&store.write)
-        .await
-        .unwrap();
+    // Whatever checkpoints the import and the fill started in the background
+    // (the fill's is not awaited, and a checkpoint beside another one is
+    // busy), one that copies every frame, then a write, which starts the WAL over.
+    let mut copied_all = false;
+    for _ in 0..500 {
+        let (busy, frames, copied): (i64, i64, i64) = sqlx::query_as("PRAGMA wal_checkpoint(PASSIVE)")
+            .fetch_one(&store.write)
+            .await
+            .unwrap();
+        if busy == 0 && frames == copied {
+            copied_all = true;
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    assert!(copied_all, "no checkpoint copied every frame");
     store.import(&library(1, 100_000.0), false).await.unwrap();
     assert!(wal_bytes() <= super::WAL_LIMIT_BYTES, "{grown} → {} bytes", wal_bytes());
 }
