@@ -8,6 +8,7 @@
 //! invalid is reported at once, before a malformed byte further on would be.
 
 mod prefetch;
+mod scanner;
 
 use super::{check_header, check_maneuver, LibraryError};
 use super::{ActionRecord, LearnedManeuver};

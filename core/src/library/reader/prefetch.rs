@@ -18,6 +18,7 @@
 //! own scan need not judge malformed input.
 
 use super::lenient;
+use super::scanner::{self, Scan};
 use crate::library::LearnedManeuver;
 use std::cell::RefCell;
 use std::collections::VecDeque;
@@ -299,6 +300,18 @@ impl<R: Read> Prefetch<R> {
     /// a placeholder, or handed on as it is; false if it runs past what was read.
     fn element(&mut self) -> bool {
         let text = &self.buf[self.start..];
+        match scanner::maneuver(text) {
+            Scan::Scanned(s) => {
+                put_placeholder(s.line_breaks, s.last_line_bytes, &mut self.out);
+                self.start += s.len;
+                self.prefetched.borrow_mut().push_back(s.maneuver);
+                self.phase = Phase::AfterElement;
+                return true;
+            }
+            Scan::Cut if !self.ended && self.failed.is_none() && text.len() <= MAX_ELEMENT_BYTES => return false,
+            // Cut off by the input's end, or not of the scanner's subset: serde_json's.
+            Scan::Cut | Scan::Declined => {}
+        }
         let parsed = if self.lenient {
             parse_one::<lenient::Maneuver>(text).map(|(m, len)| (m.into(), len))
         } else {
@@ -342,14 +355,26 @@ fn parse_one<T: serde::de::DeserializeOwned>(text: &[u8]) -> serde_json::Result<
 /// has bytes after the `0`'s: the same length on its last line, so the
 /// text after it keeps its line and column.
 fn placeholder(element: &[u8], out: &mut Vec<u8>) {
-    out.push(b'0');
     let breaks = element.iter().filter(|&&c| c == b'\n').count();
-    out.resize(out.len() + breaks, b'\n');
     let last_line = match element.iter().rposition(|&c| c == b'\n') {
         Some(at) => element.len() - at - 1,
-        None => element.len() - 1,
+        None => element.len(),
     };
-    out.resize(out.len() + last_line, b' ');
+    put_placeholder(breaks, last_line, out);
+}
+
+/// The placeholder of an element with `breaks` line breaks and
+/// `last_line_bytes` bytes after the last (all of it without one).
+fn put_placeholder(breaks: usize, last_line_bytes: usize, out: &mut Vec<u8>) {
+    out.push(b'0');
+    out.resize(out.len() + breaks, b'\n');
+    // Without a break the `0` itself stands for the element's first byte.
+    let spaces = if breaks == 0 {
+        last_line_bytes - 1
+    } else {
+        last_line_bytes
+    };
+    out.resize(out.len() + spaces, b' ');
 }
 
 impl<R: Read> Read for Prefetch<R> {

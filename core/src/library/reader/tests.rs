@@ -5,7 +5,12 @@ use nalgebra::Vector3;
 
 fn maneuver(k: usize, actions: usize) -> LearnedManeuver {
     LearnedManeuver {
-        label: format!("turn \"{k}\""),
+        // Plain labels go through the scanner, escaped ones through serde_json.
+        label: if k % 2 == 0 {
+            format!("turn {k}")
+        } else {
+            format!("turn \"{k}\"")
+        },
         state: ManeuverState {
             entry_speed_mps: 2.0 + k as f64 * 0.25,
             shape_m: [
