@@ -42,8 +42,10 @@ impl App {
         S: Stream<Item = AppResult<Bytes>> + Send + Unpin + 'static,
     {
         let _writes = self.library_writes.lock().await;
+        let mut ending = EndImportIfDropped(Some(Arc::clone(self)));
         let imported = self.import_stream_locked(body, replace).await;
         self.store.end_import().await?;
+        ending.0 = None;
         imported
     }
 
@@ -97,28 +99,33 @@ impl App {
         }
         parsed?;
         let written_s = started.elapsed().as_secs_f64();
-        import.commit().await?;
-        let committed_s = started.elapsed().as_secs_f64();
-
         let summary = ImportSummary {
             maneuvers: stored.len() as u64,
             primitives: stored.iter().map(|m| m.actions.len() as u64).sum(),
             duplicates,
             maneuver_ids: ids,
         };
-        // Building the index's segments is CPU work: on the blocking pool.
+        // The index's new segments are built (CPU work, on the blocking
+        // pool) while the commit runs, and go live only once it succeeded.
+        let (commit_done, committed) = tokio::sync::oneshot::channel::<bool>();
         let app = Arc::clone(self);
-        tokio::task::spawn_blocking(move || {
+        let indexed = tokio::task::spawn_blocking(move || {
+            let went_live = || committed.blocking_recv().unwrap_or(false);
             if replace {
                 // Everything stored now is what this import wrote.
-                app.index.replace_all(stored);
+                app.index.replace_all_when(stored, went_live);
             } else {
-                app.index.insert(stored);
+                app.index.insert_when(stored, went_live);
             }
             super::give_back_freed_memory();
-        })
-        .await
-        .map_err(|e| AppError::Internal(format!("index update: {e}")))?;
+        });
+        let commit = import.commit().await;
+        let committed_s = started.elapsed().as_secs_f64();
+        let _ = commit_done.send(commit.is_ok());
+        indexed
+            .await
+            .map_err(|e| AppError::Internal(format!("index update: {e}")))?;
+        commit?;
         // Where an import's time went: the body read and written, the commit, the index.
         tracing::info!(
             maneuvers = summary.maneuvers,
@@ -126,6 +133,7 @@ impl App {
             replace,
             written_s,
             commit_s = committed_s - written_s,
+            // The index's build beside the commit, and what it took after.
             index_s = started.elapsed().as_secs_f64() - committed_s,
             "library imported (streamed)"
         );
@@ -145,6 +153,24 @@ impl App {
             "cannot replace the library while jobs are running (jobs {}); cancel them or wait until they end",
             ids.join(", ")
         )))
+    }
+}
+
+/// An import's request dropped before it ended (its client gone, its
+/// timeout): the write connection's import settings (no foreign keys, no
+/// checkpoints, the big page cache) are put back by a task of their own,
+/// which waits for the library's writes like any import.
+struct EndImportIfDropped(Option<Arc<App>>);
+
+impl Drop for EndImportIfDropped {
+    fn drop(&mut self) {
+        let Some(app) = self.0.take() else { return };
+        tokio::spawn(async move {
+            let _writes = app.library_writes.lock().await;
+            if let Err(e) = app.store.end_import().await {
+                tracing::warn!(error = %e, "could not end a dropped import; its settings stay until a restart");
+            }
+        });
     }
 }
 
@@ -234,4 +260,57 @@ fn parse(input: ChannelReader, batches: mpsc::Sender<ImportBatch>) -> AppResult<
             .map_err(|_| writer_gone())?;
     }
     Ok(count)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::auth::Authority;
+    use crate::limits::Limits;
+    use crate::metrics::Metrics;
+    use crate::store::Store;
+    use std::time::Duration;
+
+    /// An import whose request is dropped midway (a client gone, a timeout)
+    /// leaves no import setting on the write connection: the library's
+    /// later writes check foreign keys and checkpoint their WAL again.
+    #[tokio::test]
+    async fn a_dropped_import_puts_the_write_connections_settings_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("swoop.db").display());
+        let store = Store::open(&url).await.unwrap();
+        let app = App::new(
+            store.clone(),
+            Arc::new(Metrics::new()),
+            Authority::open(),
+            Limits::default(),
+        )
+        .await
+        .unwrap();
+        // The start of a file, then a body that never goes on.
+        let head = futures::stream::iter([Ok(Bytes::from_static(
+            b"{\"format\": \"swoop-library\", \"maneuvers\": [",
+        ))]);
+        let body = head.chain(futures::stream::pending());
+        let dropped = tokio::time::timeout(Duration::from_millis(300), app.import_stream(Box::pin(body), false)).await;
+        assert!(dropped.is_err(), "the import ended: {dropped:?}");
+        let mut settings = (0, 0);
+        for _ in 0..250 {
+            settings = (
+                store.write_pragma("foreign_keys").await.unwrap(),
+                store.write_pragma("wal_autocheckpoint").await.unwrap(),
+            );
+            if settings == (1, 1000) {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        assert_eq!(settings, (1, 1000), "(foreign keys, WAL pages between checkpoints)");
+        // And the library takes the next import.
+        let file = Bytes::from_static(b"{\"format\": \"swoop-library\", \"version\": 1, \"maneuvers\": []}");
+        let next = app
+            .import_stream(Box::pin(futures::stream::iter([Ok(file)])), false)
+            .await;
+        assert_eq!(next.unwrap().maneuvers, 0);
+    }
 }

@@ -113,9 +113,16 @@ impl StateIndex {
     /// Adds maneuvers (typically with ids larger than all present) while
     /// readers go on with the previous snapshot.
     pub fn insert(&self, ms: Vec<IndexedManeuver>) {
+        self.insert_when(ms, || true);
+    }
+
+    /// [`StateIndex::insert`], the new snapshot built first and swapped in
+    /// only if `go_live()` (called once it is built; it may wait, e.g. for
+    /// the store's commit of the same maneuvers) says so. Whether it did.
+    pub fn insert_when(&self, ms: Vec<IndexedManeuver>, go_live: impl FnOnce() -> bool) -> bool {
         let batch = unique(ms);
         if batch.is_empty() {
-            return;
+            return go_live();
         }
         let _writer = lock(&self.writer);
         {
@@ -124,13 +131,17 @@ impl StateIndex {
             log.made.clear();
         }
         let next = self.current.load().with_inserted(&batch);
+        let live = go_live();
         let mut log = self.update_log();
-        for &(m, p, q, visits) in &log.made {
-            next.update(m, p, q, visits);
+        if live {
+            for &(m, p, q, visits) in &log.made {
+                next.update(m, p, q, visits);
+            }
+            self.current.store(Arc::new(next));
         }
-        self.current.store(Arc::new(next));
         log.recording = false;
         log.made.clear();
+        live
     }
 
     /// Sets one action's Q and visits; false if the maneuver or the action is unknown.
@@ -151,6 +162,17 @@ impl StateIndex {
     /// Replaces the whole library (e.g. after an import); built before the swap.
     pub fn replace_all(&self, ms: Vec<IndexedManeuver>) {
         self.replace_with(Snapshot::of_maneuvers(&unique(ms)));
+    }
+
+    /// [`StateIndex::replace_all`], swapped in only if `go_live()` (called
+    /// once the new snapshot is built; it may wait) says so. Whether it did.
+    pub fn replace_all_when(&self, ms: Vec<IndexedManeuver>, go_live: impl FnOnce() -> bool) -> bool {
+        let next = Snapshot::of_maneuvers(&unique(ms));
+        let live = go_live();
+        if live {
+            self.replace_with(next);
+        }
+        live
     }
 
     /// [`StateIndex::replace_all`] with a library loaded whole from the store.

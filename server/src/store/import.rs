@@ -132,6 +132,12 @@ impl Store {
     /// Begins an import (deleting every stored maneuver first, with
     /// `replace`); write batches with [`ImportTx::write`], then commit.
     pub async fn begin_import(&self, replace: bool) -> StoreResult<ImportTx> {
+        // Every primitive an import writes names the maneuver it wrote just
+        // before, so the foreign key's lookup per primitive proves nothing;
+        // off for the import's connection (the write pool's one, so
+        // `end_import` turns it back on; SQLite takes this pragma only
+        // outside a transaction). A replace deletes the primitives itself.
+        sqlx::query("PRAGMA foreign_keys = OFF").execute(&self.write).await?;
         let mut tx = self.write.begin().await?;
         if replace {
             sqlx::query("DELETE FROM primitives").execute(&mut *tx).await?;
@@ -197,12 +203,13 @@ impl ImportTx {
 }
 
 impl Store {
-    /// The write connection's page cache and checkpoints back to their
-    /// defaults after an import, committed or not (a rolled-back import's
+    /// The write connection's foreign keys, page cache and checkpoints back
+    /// to their defaults after an import, committed or not (a rolled-back import's
     /// dropped indexes come back with the rollback), and the import's WAL
     /// copied into the database file in the background: its handle, to
     /// wait for it (`None` for a store in memory).
     pub async fn end_import(&self) -> StoreResult<Option<tokio::task::JoinHandle<()>>> {
+        sqlx::query("PRAGMA foreign_keys = ON").execute(&self.write).await?;
         sqlx::query(AssertSqlSafe(format!("PRAGMA cache_size = -{DEFAULT_CACHE_KIB}")))
             .execute(&self.write)
             .await?;
@@ -213,6 +220,15 @@ impl Store {
         .await?;
         self.fill_space_in_background();
         Ok(self.checkpoint_in_background())
+    }
+
+    /// The write connection's setting `name` (an integer pragma), as the
+    /// next write would find it.
+    #[cfg(test)]
+    pub async fn write_pragma(&self, name: &str) -> StoreResult<i64> {
+        Ok(sqlx::query_scalar(AssertSqlSafe(format!("PRAGMA {name}")))
+            .fetch_one(&self.write)
+            .await?)
     }
 
     /// A passive checkpoint on a connection of its own: it takes no lock a

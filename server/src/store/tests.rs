@@ -59,6 +59,8 @@ async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reu
         };
         old.import(&library(1, 2.0), false).await.unwrap();
         old.fill_space().await.unwrap();
+        // The import's end turned them on, as a store opened has them.
+        sqlx::query("PRAGMA foreign_keys = OFF").execute(&pool).await.unwrap();
         sqlx::query("UPDATE primitives SET maneuver_id = 7")
             .execute(&pool)
             .await
