@@ -72,8 +72,15 @@ impl From<sqlx::migrate::MigrateError> for StoreError {
 
 pub type StoreResult<T> = Result<T, StoreError>;
 
-/// The WAL file's size once it starts over (bytes): four times what the
-/// automatic checkpoints let it reach (1,000 pages), so only bulk work cuts it.
+/// SQLite's page size for a new store (an existing one keeps its own): a
+/// bulk import allocates, spills and checkpoints a quarter of the pages the
+/// default 4 KiB takes, and each page allocation's probe of the WAL's index
+/// (which grows with the import) is made a quarter as often.
+const PAGE_BYTES: u32 = 16384;
+
+/// The WAL file's size once it starts over (bytes): about what the automatic
+/// checkpoints let it reach (1,000 pages: 16 MB in a new store, 4 MB in one
+/// of 4 KiB pages), so only bulk work cuts it.
 const WAL_LIMIT_BYTES: u64 = 16 * 1024 * 1024;
 
 #[derive(Clone)]
@@ -111,6 +118,7 @@ impl Store {
             // transactions, never consistency.
             .synchronous(SqliteSynchronous::Normal)
             .foreign_keys(true)
+            .page_size(PAGE_BYTES)
             // A belt to the single writer's braces: another process (a backup
             // tool) holding the lock briefly makes us wait, not fail.
             .busy_timeout(Duration::from_secs(30))
