@@ -18,8 +18,33 @@ pub fn shape_to_text(shape: &[Vector3<f64>; SHAPE_POINTS]) -> String {
 /// [`shape_to_text`] appended to `out`: an import writes a batch's columns
 /// into one buffer instead of a string each.
 pub fn write_shape(out: &mut Vec<u8>, shape: &[Vector3<f64>; SHAPE_POINTS]) {
-    let points: [[f64; 3]; SHAPE_POINTS] = shape.map(|p| [p.x, p.y, p.z]);
-    serde_json::to_writer(out, &points).expect("finite numbers serialise");
+    out.push(b'[');
+    for (i, p) in shape.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        write_values(out, &[p.x, p.y, p.z]);
+    }
+    out.push(b']');
+}
+
+/// `[v,…]` as serde_json writes a list of doubles: each in its shortest
+/// round-trip digits (zmij, as serde_json prints them), `null` if not
+/// finite; written here without serde's machinery, the same bytes (tested).
+fn write_values(out: &mut Vec<u8>, values: &[f64]) {
+    let mut digits = zmij::Buffer::new();
+    out.push(b'[');
+    for (i, &v) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        if v.is_finite() {
+            out.extend_from_slice(digits.format_finite(v).as_bytes());
+        } else {
+            out.extend_from_slice(b"null");
+        }
+    }
+    out.push(b']');
 }
 
 pub fn shape_from_text(text: &str) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]> {
@@ -58,7 +83,7 @@ pub fn profile_to_text(p: &Profile) -> String {
 
 /// [`profile_to_text`] appended to `out`.
 pub fn write_profile(out: &mut Vec<u8>, p: &Profile) {
-    serde_json::to_writer(out, &p.0).expect("finite numbers serialise");
+    write_values(out, &p.0);
 }
 
 fn profile_from_text(text: &str) -> StoreResult<Profile> {
@@ -153,5 +178,28 @@ mod tests {
             shape_to_text(&shape) + &profile_to_text(&profile)
         );
         assert_eq!(shape_from_text(&shape_to_text(&shape)).unwrap(), shape);
+        // Doubles of every bit pattern, non-finite ones included, and profiles of any length.
+        let mut bits = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            bits ^= bits << 13;
+            bits ^= bits >> 7;
+            bits ^= bits << 17;
+            f64::from_bits(bits)
+        };
+        for len in 0..2000 {
+            let profile = Profile((0..len % 7).map(|_| next()).collect());
+            assert_eq!(profile_to_text(&profile), serde_json::to_string(&profile.0).unwrap());
+            let shape: [Vector3<f64>; SHAPE_POINTS] = std::array::from_fn(|_| Vector3::new(next(), next(), next()));
+            let listed: Vec<[f64; 3]> = shape.iter().map(|p| [p.x, p.y, p.z]).collect();
+            assert_eq!(shape_to_text(&shape), serde_json::to_string(&listed).unwrap());
+        }
+        let odd = Profile(vec![
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            -f64::MIN_POSITIVE / 2.0,
+        ]);
+        assert_eq!(profile_to_text(&odd), serde_json::to_string(&odd.0).unwrap());
     }
 }
