@@ -233,9 +233,11 @@ impl<'t> Cursor<'t> {
             if self.digits(&mut exponent)? == 0 {
                 return Err(Stop::Declined);
             }
-            // A long exponent only matters to the slow path, which reads the token.
+            // A long exponent only matters to the slow path, which reads the
+            // token; held to a size no sum here can overflow.
             number.exact &= exponent.exact;
-            number.exponent += if sign < 0 { -1 } else { 1 } * exponent.mantissa as i64;
+            let magnitude = exponent.mantissa.min(1 << 40) as i64;
+            number.exponent += if sign < 0 { -magnitude } else { magnitude };
             shaped_as_float = true;
         }
         if !shaped_as_float {

@@ -64,6 +64,12 @@ fn agrees(text: &[u8], what: &str) -> Scan {
         Scan::Scanned(s) => {
             let (m, len) = by_serde(text).unwrap_or_else(|| panic!("{what}: scanned what serde_json refuses"));
             assert_eq!(s.maneuver, m, "{what}");
+            // Bit for bit (`==` on doubles takes -0.0 for 0.0).
+            assert_eq!(
+                serde_json::to_string(&s.maneuver).unwrap(),
+                serde_json::to_string(&m).unwrap(),
+                "{what}"
+            );
             assert_eq!(s.len, len, "{what}");
             let taken = &text[..len];
             assert_eq!(s.line_breaks, taken.iter().filter(|&&b| b == b'\n').count(), "{what}");
@@ -164,6 +170,13 @@ fn numbers_are_read_as_serde_json_reads_them() {
         "12345678.87654321",
         "0.000000000000000000001",
         "100000000000000000000000000000000000000000.0",
+        "-0e-5",
+        "0e0",
+        "1e99999999999999999999",
+        "1.5e-99999999999999999999999",
+        "-1e-9223372036854775808",
+        "1e18446744073709551616",
+        "0.00000000000000000000000000000000000000000000000001e50",
     ];
     let template = serde_json::to_string(&random_maneuver(&mut ChaCha8Rng::seed_from_u64(9))).unwrap();
     let field = template.find("\"nominal_duration_s\":").unwrap() + "\"nominal_duration_s\":".len();
