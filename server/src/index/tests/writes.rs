@@ -159,3 +159,47 @@ fn replace_all_answers_for_the_new_library_only() {
     assert_eq!((index.maneuver_count(), index.primitive_count()), (0, 0));
     assert!(!index.lookup(&gen.state(), &Closure::default()).confident);
 }
+
+/// An insert or replacement whose store commit failed (`go_live` says no)
+/// changes nothing readers see; one whose commit succeeded is a plain
+/// insert, with the Q updates made while it was built (into segments it
+/// copied) kept.
+#[test]
+fn writes_waiting_on_a_commit_go_live_only_if_it_succeeded() {
+    let mut gen = Gen::new(106);
+    let old = gen.maneuvers(400);
+    let index = StateIndex::from_maneuvers(old.clone());
+    assert!(!index.insert_when(gen.maneuvers(50), || false));
+    assert!(!index.replace_all_when(gen.maneuvers(60), || false));
+    assert_eq!(index.maneuver_count(), 400);
+    check_queries(&mut gen, &index, &Reference::new(&old), 100);
+    // A Q update made while the insert waits for its commit survives it.
+    let mut updated = old.clone();
+    let target = updated.iter_mut().find(|m| !m.actions.is_empty()).unwrap();
+    target.actions[0].q = 7.5;
+    target.actions[0].visits += 1;
+    let (maneuver_id, primitive_id, visits) = (target.id, target.actions[0].primitive_id, target.actions[0].visits);
+    let at_target = target.state.clone();
+    // As many as are held: the insert merges them with the old segment, a copy.
+    let added = gen.maneuvers(500);
+    let live = index.insert_when(added.clone(), || {
+        assert!(std::thread::scope(|s| s
+            .spawn(|| index.update_action(maneuver_id, primitive_id, 7.5, visits))
+            .join()
+            .unwrap()));
+        true
+    });
+    assert!(live);
+    updated.extend(added);
+    assert_eq!(index.maneuver_count(), 900);
+    assert_eq!(index.segment_sizes(), vec![900]);
+    // At the updated state itself, the update (the highest Q there is) wins.
+    let closure = Closure::default();
+    let got = index.lookup(&at_target, &closure);
+    assert_eq!((got.primitive_id, got.q), (Some(primitive_id), Some(7.5)));
+    assert_eq!(got, Reference::new(&updated).expected(&at_target, &closure));
+    check_queries(&mut gen, &index, &Reference::new(&updated), 200);
+    let new = gen.maneuvers(300);
+    assert!(index.replace_all_when(new.clone(), || true));
+    check_queries(&mut gen, &index, &Reference::new(&new), 100);
+}
