@@ -59,7 +59,7 @@ pub(super) async fn insert_maneuver(
     let id: Option<i64> = sqlx::query_scalar(
         "INSERT INTO maneuvers (label, entry_speed_mps, shape_m, nominal_duration_s, turn_angle_deg, \
          altitude_change_m, job_id, job_item, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) \
-         ON CONFLICT (job_id, job_item) DO NOTHING RETURNING id",
+         ON CONFLICT (job_id, job_item) WHERE job_id IS NOT NULL DO NOTHING RETURNING id",
     )
     .bind(&m.label)
     .bind(m.state.entry_speed_mps)

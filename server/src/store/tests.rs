@@ -97,6 +97,106 @@ async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reu
     store.close().await;
 }
 
+/// The rebuild that moved the job items' uniqueness to a partial index
+/// (migration 5) keeps every maneuver, its primitives and the id sequence:
+/// ids freed by a replace before it are not given again after it, and a job
+/// item is still stored once.
+#[tokio::test]
+async fn the_job_items_index_rebuild_keeps_rows_and_the_id_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    {
+        let pool = SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(
+                SqliteConnectOptions::from_str(&url(&dir))
+                    .unwrap()
+                    .create_if_missing(true),
+            )
+            .await
+            .unwrap();
+        let mut before = sqlx::migrate!("../migrations");
+        before.migrations = before.migrations[..4].to_vec().into();
+        before.run(&pool).await.unwrap();
+        let old = Store {
+            read: pool.clone(),
+            write: pool.clone(),
+            points: std::sync::Arc::new(super::PointReaders::new(None)),
+            checkpointer: None,
+            space: Default::default(),
+        };
+        // Ids 1–5 given, then freed by a replace; 6 and 7 held.
+        old.import(&library(5, 1.0), false).await.unwrap();
+        old.import(&library(2, 9.0), true).await.unwrap();
+        pool.close().await;
+    }
+    {
+        let store = Store::open(&url(&dir)).await.unwrap();
+        let held: Vec<i64> = sqlx::query_scalar("SELECT id FROM maneuvers ORDER BY id")
+            .fetch_all(&store.read)
+            .await
+            .unwrap();
+        assert_eq!(held, vec![6, 7]);
+        let primitives: i64 = sqlx::query_scalar("SELECT count(*) FROM primitives WHERE maneuver_id IN (6, 7)")
+            .fetch_one(&store.read)
+            .await
+            .unwrap();
+        assert_eq!(
+            primitives,
+            library(2, 9.0)
+                .maneuvers
+                .iter()
+                .map(|m| m.actions.len() as i64)
+                .sum::<i64>()
+        );
+        store.close().await;
+    }
+    // The same from an empty library whose sequence is all that is left.
+    let dir = tempfile::tempdir().unwrap();
+    {
+        let pool = SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(
+                SqliteConnectOptions::from_str(&url(&dir))
+                    .unwrap()
+                    .create_if_missing(true),
+            )
+            .await
+            .unwrap();
+        let mut before = sqlx::migrate!("../migrations");
+        before.migrations = before.migrations[..4].to_vec().into();
+        before.run(&pool).await.unwrap();
+        let old = Store {
+            read: pool.clone(),
+            write: pool.clone(),
+            points: std::sync::Arc::new(super::PointReaders::new(None)),
+            checkpointer: None,
+            space: Default::default(),
+        };
+        old.import(&library(7, 1.0), false).await.unwrap();
+        old.import(&Library::default(), true).await.unwrap();
+        pool.close().await;
+    }
+    let store = Store::open(&url(&dir)).await.unwrap();
+    let check: Vec<(String,)> = sqlx::query_as("PRAGMA foreign_key_check")
+        .fetch_all(&store.read)
+        .await
+        .unwrap();
+    assert!(check.is_empty(), "{check:?}");
+    let again = store.import(&library(1, 3.0), false).await.unwrap();
+    assert_eq!(again.ids, vec![8]);
+    let indexes: Vec<String> =
+        sqlx::query_scalar("SELECT name FROM sqlite_master WHERE tbl_name = 'maneuvers' AND type = 'index'")
+            .fetch_all(&store.read)
+            .await
+            .unwrap();
+    assert!(
+        !indexes.iter().any(|n| n.starts_with("sqlite_autoindex")),
+        "{indexes:?}"
+    );
+    assert!(indexes.iter().any(|n| n == "maneuvers_by_job_item"), "{indexes:?}");
+    store.close().await;
+}
+
 #[tokio::test]
 async fn an_import_skips_states_already_stored_and_says_which() {
     let dir = tempfile::tempdir().unwrap();
