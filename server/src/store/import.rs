@@ -90,7 +90,7 @@ impl ImportBatch {
         }
         ImportBatch {
             maneuvers: prepared,
-            text: String::from_utf8(text).expect("serde_json writes UTF-8"),
+            text: String::from_utf8(text).expect("the columns' text is ASCII digits and punctuation"),
             spans,
         }
     }

@@ -12,7 +12,7 @@ use swoop_core::Vector3;
 pub fn shape_to_text(shape: &[Vector3<f64>; SHAPE_POINTS]) -> String {
     let mut text = Vec::new();
     write_shape(&mut text, shape);
-    String::from_utf8(text).expect("serde_json writes UTF-8")
+    String::from_utf8(text).expect("the columns' text is ASCII digits and punctuation")
 }
 
 /// [`shape_to_text`] appended to `out`: an import writes a batch's columns
@@ -78,7 +78,7 @@ pub fn shape_from_bytes(text: &[u8]) -> StoreResult<[Vector3<f64>; SHAPE_POINTS]
 pub fn profile_to_text(p: &Profile) -> String {
     let mut text = Vec::new();
     write_profile(&mut text, p);
-    String::from_utf8(text).expect("serde_json writes UTF-8")
+    String::from_utf8(text).expect("the columns' text is ASCII digits and punctuation")
 }
 
 /// [`profile_to_text`] appended to `out`.

@@ -3,7 +3,7 @@
 
 use super::{ImportBatch, ManeuverFilter, Store};
 use crate::model::Range;
-use sqlx::sqlite::{SqliteConnectOptions, SqlitePoolOptions};
+use sqlx::sqlite::{SqliteConnectOptions, SqlitePool, SqlitePoolOptions};
 use std::str::FromStr;
 use swoop_core::library::Library;
 
@@ -32,31 +32,38 @@ fn url(dir: &tempfile::TempDir) -> String {
     format!("sqlite://{}", dir.path().join("swoop.db").display())
 }
 
+/// A store as a server of the first `migrations` schemas left it, on one
+/// connection (`foreign_keys` as given), and its pool to reach behind it.
+async fn store_at_schema(dir: &tempfile::TempDir, migrations: usize, foreign_keys: bool) -> (SqlitePool, Store) {
+    let options = SqliteConnectOptions::from_str(&url(dir))
+        .unwrap()
+        .create_if_missing(true)
+        .foreign_keys(foreign_keys);
+    let pool = SqlitePoolOptions::new()
+        .max_connections(1)
+        .connect_with(options)
+        .await
+        .unwrap();
+    let mut before = sqlx::migrate!("../migrations");
+    before.migrations = before.migrations[..migrations].to_vec().into();
+    before.run(&pool).await.unwrap();
+    let store = Store {
+        read: pool.clone(),
+        write: pool.clone(),
+        points: std::sync::Arc::new(super::PointReaders::new(None)),
+        checkpointer: None,
+        space: Default::default(),
+    };
+    (pool, store)
+}
+
 #[tokio::test]
 async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reused() {
     let dir = tempfile::tempdir().unwrap();
     // A file as a server of the first schema left it: one maneuver, id 7.
     {
-        let options = SqliteConnectOptions::from_str(&url(&dir))
-            .unwrap()
-            .create_if_missing(true)
-            // Off only to renumber the rows below.
-            .foreign_keys(false);
-        let pool = SqlitePoolOptions::new()
-            .max_connections(1)
-            .connect_with(options)
-            .await
-            .unwrap();
-        let mut first = sqlx::migrate!("../migrations");
-        first.migrations = first.migrations[..1].to_vec().into();
-        first.run(&pool).await.unwrap();
-        let old = Store {
-            read: pool.clone(),
-            write: pool.clone(),
-            points: std::sync::Arc::new(super::PointReaders::new(None)),
-            checkpointer: None,
-            space: Default::default(),
-        };
+        // Foreign keys off only to renumber the rows below.
+        let (pool, old) = store_at_schema(&dir, 1, false).await;
         old.import(&library(1, 2.0), false).await.unwrap();
         old.fill_space().await.unwrap();
         // The import's end turned them on, as a store opened has them.
@@ -105,25 +112,7 @@ async fn a_library_of_the_first_schema_is_migrated_whole_and_its_ids_are_not_reu
 async fn the_job_items_index_rebuild_keeps_rows_and_the_id_sequence() {
     let dir = tempfile::tempdir().unwrap();
     {
-        let pool = SqlitePoolOptions::new()
-            .max_connections(1)
-            .connect_with(
-                SqliteConnectOptions::from_str(&url(&dir))
-                    .unwrap()
-                    .create_if_missing(true),
-            )
-            .await
-            .unwrap();
-        let mut before = sqlx::migrate!("../migrations");
-        before.migrations = before.migrations[..4].to_vec().into();
-        before.run(&pool).await.unwrap();
-        let old = Store {
-            read: pool.clone(),
-            write: pool.clone(),
-            points: std::sync::Arc::new(super::PointReaders::new(None)),
-            checkpointer: None,
-            space: Default::default(),
-        };
+        let (pool, old) = store_at_schema(&dir, 4, true).await;
         // Ids 1–5 given, then freed by a replace; 6 and 7 held.
         old.import(&library(5, 1.0), false).await.unwrap();
         old.import(&library(2, 9.0), true).await.unwrap();
@@ -153,25 +142,7 @@ async fn the_job_items_index_rebuild_keeps_rows_and_the_id_sequence() {
     // The same from an empty library whose sequence is all that is left.
     let dir = tempfile::tempdir().unwrap();
     {
-        let pool = SqlitePoolOptions::new()
-            .max_connections(1)
-            .connect_with(
-                SqliteConnectOptions::from_str(&url(&dir))
-                    .unwrap()
-                    .create_if_missing(true),
-            )
-            .await
-            .unwrap();
-        let mut before = sqlx::migrate!("../migrations");
-        before.migrations = before.migrations[..4].to_vec().into();
-        before.run(&pool).await.unwrap();
-        let old = Store {
-            read: pool.clone(),
-            write: pool.clone(),
-            points: std::sync::Arc::new(super::PointReaders::new(None)),
-            checkpointer: None,
-            space: Default::default(),
-        };
+        let (pool, old) = store_at_schema(&dir, 4, true).await;
         old.import(&library(7, 1.0), false).await.unwrap();
         old.import(&Library::default(), true).await.unwrap();
         pool.close().await;
