@@ -1,15 +1,17 @@
-//! A library import written in batches inside one transaction, row by row
-//! through prepared statements of SQLite's C API (`raw`: sqlx's per-value
-//! copies and multi-row statements' journals cost more than SQLite's own
-//! work); all of it lands or none.
+//! A library import written in batches inside one transaction, through
+//! prepared multi-row statements of SQLite's C API (`raw`: sqlx's per-value
+//! copies cost more than SQLite's own work) under ids the import gives
+//! itself; all of it lands or none.
 
-use super::raw::{with_locked, Connection};
+use super::raw::{with_locked, Connection, Rows};
 use super::rows::{write_profile, write_shape};
 use super::time::now_rfc3339;
 use super::{Store, StoreError, StoreResult};
 use crate::index::IndexedManeuver;
 use sqlx::{AssertSqlSafe, ConnectOptions, Connection as _, Sqlite, Transaction};
+use std::ffi::{c_int, CStr, CString};
 use std::ops::Range;
+use std::sync::LazyLock;
 use swoop_core::library::LearnedManeuver;
 use swoop_core::primitive::Profile;
 
@@ -126,6 +128,7 @@ pub struct ImportTx {
     created_at: String,
     /// The library was empty at the start: indexes dropped, rebuilt at commit.
     indexes_deferred: bool,
+    next: NextIds,
 }
 
 impl Store {
@@ -167,7 +170,12 @@ impl Store {
                     .await?;
             }
         }
+        let next = NextIds {
+            maneuver: next_id(&mut tx, "maneuvers").await?,
+            primitive: next_id(&mut tx, "primitives").await?,
+        };
         Ok(ImportTx {
+            next,
             tx: Some(tx),
             held_before,
             created_at: now_rfc3339(),
@@ -183,10 +191,15 @@ impl ImportTx {
     /// transaction, on a blocking thread.
     pub async fn write(&mut self, batch: ImportBatch) -> StoreResult<BatchWritten> {
         let tx = self.tx.take().ok_or_else(lost)?;
-        let (held_before, created_at) = (self.held_before, self.created_at.clone());
-        let (tx, written) = with_locked(tx, move |db| write_batch(db, batch, held_before, &created_at)).await;
+        let (held_before, created_at, mut next) = (self.held_before, self.created_at.clone(), self.next);
+        let (tx, written) = with_locked(tx, move |db| {
+            write_batch(db, batch, held_before, &created_at, &mut next).map(|written| (written, next))
+        })
+        .await;
         self.tx = Some(tx);
-        written
+        let (written, next) = written?;
+        self.next = next;
+        Ok(written)
     }
 
     /// Makes every batch written so far the library's, at once.
@@ -261,79 +274,224 @@ fn lost() -> StoreError {
     StoreError::Sqlite("the import's transaction ended with an earlier failure".into())
 }
 
-/// One batch's rows, one prepared statement per table (no statement
-/// journal, no values copied twice), ids from SQLite's last rowid.
+/// Rows per multi-row INSERT: SQLite reads and writes an AUTOINCREMENT
+/// table's `sqlite_sequence` row once per statement, and starts each
+/// statement's program once, so rows go in by the chunk; a batch's
+/// remainder goes row by row.
+const MANEUVER_ROWS: usize = 32;
+const PRIMITIVE_ROWS: usize = 64;
+const MANEUVER_COLUMNS: usize = 8;
+const PRIMITIVE_COLUMNS: usize = 9;
+
+/// `INSERT OR FAIL INTO table (columns) VALUES (?, …), …` for `rows` rows.
+/// OR FAIL: a failed row fails the import (its transaction is rolled back
+/// whole), so SQLite needs no statement journal to undo the statement's
+/// earlier rows, which a plain multi-row INSERT would keep.
+fn insert_sql(table_and_columns: &str, columns: usize, rows: usize) -> CString {
+    let row = format!("({})", vec!["?"; columns].join(", "));
+    let sql = format!(
+        "INSERT OR FAIL INTO {table_and_columns} VALUES {}",
+        vec![row; rows].join(", ")
+    );
+    CString::new(sql).expect("the statement has no NUL")
+}
+
+const MANEUVERS_INTO: &str =
+    "maneuvers (id, label, entry_speed_mps, shape_m, nominal_duration_s, turn_angle_deg, altitude_change_m, created_at)";
+const PRIMITIVES_INTO: &str =
+    "primitives (id, maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits)";
+static MANEUVER_CHUNK: LazyLock<CString> =
+    LazyLock::new(|| insert_sql(MANEUVERS_INTO, MANEUVER_COLUMNS, MANEUVER_ROWS));
+static MANEUVER_ONE: LazyLock<CString> = LazyLock::new(|| insert_sql(MANEUVERS_INTO, MANEUVER_COLUMNS, 1));
+static PRIMITIVE_CHUNK: LazyLock<CString> =
+    LazyLock::new(|| insert_sql(PRIMITIVES_INTO, PRIMITIVE_COLUMNS, PRIMITIVE_ROWS));
+static PRIMITIVE_ONE: LazyLock<CString> = LazyLock::new(|| insert_sql(PRIMITIVES_INTO, PRIMITIVE_COLUMNS, 1));
+
+/// The next id AUTOINCREMENT would give in `table`: above its sequence
+/// (every id it ever gave; a store whose tables have no AUTOINCREMENT yet,
+/// as the first schema's, has none) and every id it holds.
+async fn next_id(tx: &mut Transaction<'static, Sqlite>, table: &str) -> StoreResult<i64> {
+    let sequenced: bool =
+        sqlx::query_scalar("SELECT EXISTS (SELECT 1 FROM sqlite_master WHERE name = 'sqlite_sequence')")
+            .fetch_one(&mut **tx)
+            .await?;
+    let given = if sequenced {
+        sqlx::query_scalar(AssertSqlSafe(format!(
+            "SELECT coalesce((SELECT seq FROM sqlite_sequence WHERE name = '{table}'), 0)"
+        )))
+        .fetch_one(&mut **tx)
+        .await?
+    } else {
+        0
+    };
+    let held: i64 = sqlx::query_scalar(AssertSqlSafe(format!("SELECT coalesce(max(id), 0) FROM {table}")))
+        .fetch_one(&mut **tx)
+        .await?;
+    held.max(given).checked_add(1).ok_or_else(|| exhausted(table))
+}
+
+/// One batch's rows, through prepared multi-row statements (no values
+/// copied twice), under ids the import gives itself from `next`: the
+/// maneuvers', then the primitives', each written after the whole batch is
+/// numbered.
 fn write_batch(
     db: &Connection<'_>,
     batch: ImportBatch,
     held_before: i64,
     created_at: &str,
+    next: &mut NextIds,
 ) -> StoreResult<BatchWritten> {
     let mut out = BatchWritten {
         stored: Vec::with_capacity(batch.len()),
         ids: Vec::with_capacity(batch.len()),
         duplicates: Vec::new(),
     };
-    let mut held = match held_before {
-        0 => None,
-        _ => Some(db.query(
-            c"SELECT id FROM maneuvers WHERE entry_speed_mps = ?1 AND turn_angle_deg = ?5 AND shape_m = ?2 \
-              AND label = ?3 AND id <= ?4 ORDER BY id LIMIT 1",
-        )?),
-    };
-    let mut maneuver = db.query(
-        c"INSERT INTO maneuvers (label, entry_speed_mps, shape_m, nominal_duration_s, turn_angle_deg, \
-          altitude_change_m, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
-    )?;
-    let mut primitive = db.query(
-        c"INSERT INTO primitives (maneuver_id, ordinal, duration_s, roll_rad, pitch_rad, yaw_rate_radps, q, visits) \
-          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
-    )?;
     let ImportBatch { maneuvers, text, spans } = batch;
     let span = |k: usize| &text[spans[k].clone()];
-    for (at, p) in maneuvers.into_iter().enumerate() {
-        let u = p.learned.state.entry_speed_mps;
-        let shape_text = span(p.first_span);
-        if let Some(held) = held.as_mut() {
-            held.bind_f64(1, u)?;
-            held.bind_text(2, shape_text)?;
-            held.bind_text(3, &p.learned.label)?;
-            held.bind_i64(4, held_before)?;
-            held.bind_f64(5, p.turn_angle_deg)?;
-            let duplicate = held.next()?.map(|row| row.i64(0, "maneuvers.id")).transpose()?;
-            held.reset()?;
-            if let Some(id) = duplicate {
-                out.ids.push(id);
-                out.duplicates.push(at);
-                continue;
+    // Which maneuvers are new, and their ids and their primitives'.
+    let mut written: Vec<(i64, i64, Prepared)> = Vec::with_capacity(maneuvers.len());
+    {
+        let mut held = match held_before {
+            0 => None,
+            _ => Some(db.query(
+                c"SELECT id FROM maneuvers WHERE entry_speed_mps = ?1 AND turn_angle_deg = ?5 AND shape_m = ?2 \
+                  AND label = ?3 AND id <= ?4 ORDER BY id LIMIT 1",
+            )?),
+        };
+        for (at, p) in maneuvers.into_iter().enumerate() {
+            if let Some(held) = held.as_mut() {
+                held.bind_f64(1, p.learned.state.entry_speed_mps)?;
+                held.bind_text(2, span(p.first_span))?;
+                held.bind_text(3, &p.learned.label)?;
+                held.bind_i64(4, held_before)?;
+                held.bind_f64(5, p.turn_angle_deg)?;
+                let duplicate = held.next()?.map(|row| row.i64(0, "maneuvers.id")).transpose()?;
+                held.reset()?;
+                if let Some(id) = duplicate {
+                    out.ids.push(id);
+                    out.duplicates.push(at);
+                    continue;
+                }
             }
+            let id = next.take_maneuver()?;
+            let first_primitive = next.take_primitives(p.learned.actions.len())?;
+            out.ids.push(id);
+            written.push((id, first_primitive, p));
         }
-        maneuver.bind_text(1, &p.learned.label)?;
-        maneuver.bind_f64(2, u)?;
-        maneuver.bind_text(3, shape_text)?;
-        maneuver.bind_f64(4, p.learned.nominal_duration_s)?;
-        maneuver.bind_f64(5, p.turn_angle_deg)?;
-        maneuver.bind_f64(6, p.altitude_change_m)?;
-        maneuver.bind_text(7, created_at)?;
-        maneuver.execute()?;
-        let id = db.last_insert_rowid();
-        let mut primitive_ids = Vec::with_capacity(p.learned.actions.len());
-        for (j, a) in p.learned.actions.iter().enumerate() {
-            let profiles = p.first_span + 1 + 3 * j;
-            primitive.bind_i64(1, id)?;
-            primitive.bind_i64(2, j as i64)?;
-            primitive.bind_f64(3, a.primitive.duration_s)?;
-            primitive.bind_text(4, span(profiles))?;
-            primitive.bind_text(5, span(profiles + 1))?;
-            primitive.bind_text(6, span(profiles + 2))?;
-            primitive.bind_f64(7, a.q)?;
-            primitive.bind_i64(8, a.visits as i64)?;
-            primitive.execute()?;
-            primitive_ids.push(db.last_insert_rowid());
-        }
-        out.ids.push(id);
-        out.stored
-            .push(IndexedManeuver::from_learned(id, primitive_ids.into_iter(), p.learned));
+    }
+    let bind_maneuver = |s: &mut Rows<'_>, at: c_int, (id, _, p): &(i64, i64, Prepared)| -> StoreResult<()> {
+        s.bind_i64(at, *id)?;
+        s.bind_text(at + 1, &p.learned.label)?;
+        s.bind_f64(at + 2, p.learned.state.entry_speed_mps)?;
+        s.bind_text(at + 3, span(p.first_span))?;
+        s.bind_f64(at + 4, p.learned.nominal_duration_s)?;
+        s.bind_f64(at + 5, p.turn_angle_deg)?;
+        s.bind_f64(at + 6, p.altitude_change_m)?;
+        s.bind_text(at + 7, created_at)
+    };
+    in_chunks(
+        db,
+        &MANEUVER_CHUNK,
+        &MANEUVER_ONE,
+        MANEUVER_ROWS,
+        MANEUVER_COLUMNS,
+        &written,
+        bind_maneuver,
+    )?;
+    let primitives: Vec<(i64, i64, usize, &Prepared)> = written
+        .iter()
+        .flat_map(|(id, first, p)| (0..p.learned.actions.len()).map(move |j| (*first + j as i64, *id, j, p)))
+        .collect();
+    let bind_primitive = |s: &mut Rows<'_>, at: c_int, &(id, maneuver_id, j, p): &(i64, i64, usize, &Prepared)| {
+        let a = &p.learned.actions[j];
+        let profiles = p.first_span + 1 + 3 * j;
+        s.bind_i64(at, id)?;
+        s.bind_i64(at + 1, maneuver_id)?;
+        s.bind_i64(at + 2, j as i64)?;
+        s.bind_f64(at + 3, a.primitive.duration_s)?;
+        s.bind_text(at + 4, span(profiles))?;
+        s.bind_text(at + 5, span(profiles + 1))?;
+        s.bind_text(at + 6, span(profiles + 2))?;
+        s.bind_f64(at + 7, a.q)?;
+        s.bind_i64(at + 8, a.visits as i64)
+    };
+    in_chunks(
+        db,
+        &PRIMITIVE_CHUNK,
+        &PRIMITIVE_ONE,
+        PRIMITIVE_ROWS,
+        PRIMITIVE_COLUMNS,
+        &primitives,
+        bind_primitive,
+    )?;
+    drop(primitives);
+    for (id, first_primitive, p) in written {
+        let ids = first_primitive..first_primitive + p.learned.actions.len() as i64;
+        out.stored.push(IndexedManeuver::from_learned(id, ids, p.learned));
     }
     Ok(out)
+}
+
+/// Writes `rows` with the `chunk`-row statement while `per_chunk` rows are
+/// left, then row by row with `one`; `bind(statement, first parameter, row)`.
+fn in_chunks<T>(
+    db: &Connection<'_>,
+    chunk: &'static CStr,
+    one: &'static CStr,
+    per_chunk: usize,
+    columns: usize,
+    rows: &[T],
+    bind: impl Fn(&mut Rows<'_>, c_int, &T) -> StoreResult<()>,
+) -> StoreResult<()> {
+    let mut whole = rows.chunks_exact(per_chunk);
+    if whole.len() > 0 {
+        let mut statement = db.query(chunk)?;
+        for rows in whole.by_ref() {
+            for (k, row) in rows.iter().enumerate() {
+                bind(&mut statement, (k * columns + 1) as c_int, row)?;
+            }
+            statement.execute()?;
+        }
+    }
+    let rest = whole.remainder();
+    if !rest.is_empty() {
+        let mut statement = db.query(one)?;
+        for row in rest {
+            bind(&mut statement, 1, row)?;
+            statement.execute()?;
+        }
+    }
+    Ok(())
+}
+
+/// The ids an import gives, counted on from what AUTOINCREMENT would give
+/// next at its start (its transaction holds the only write connection, so
+/// no other writer takes them); each statement moves the tables' sequences
+/// up to the largest id it wrote.
+#[derive(Debug, Clone, Copy)]
+struct NextIds {
+    maneuver: i64,
+    primitive: i64,
+}
+
+impl NextIds {
+    fn take_maneuver(&mut self) -> StoreResult<i64> {
+        let id = self.maneuver;
+        self.maneuver = id.checked_add(1).ok_or_else(|| exhausted("maneuvers"))?;
+        Ok(id)
+    }
+
+    /// The first of `n` consecutive primitive ids.
+    fn take_primitives(&mut self, n: usize) -> StoreResult<i64> {
+        let first = self.primitive;
+        self.primitive = i64::try_from(n)
+            .ok()
+            .and_then(|n| first.checked_add(n))
+            .ok_or_else(|| exhausted("primitives"))?;
+        Ok(first)
+    }
+}
+
+fn exhausted(table: &str) -> StoreError {
+    StoreError::Sqlite(format!("the {table} table has used every id"))
 }

@@ -227,12 +227,6 @@ impl<'l> Connection<'l> {
         }
     }
 
-    /// The rowid of the last row this connection inserted.
-    pub fn last_insert_rowid(&self) -> i64 {
-        // SAFETY: the handle is open.
-        unsafe { ffi::sqlite3_last_insert_rowid(self.db.as_ptr()) }
-    }
-
     fn check(&self, rc: c_int, sql: &CStr) -> StoreResult<()> {
         if rc == ffi::SQLITE_OK || rc == ffi::SQLITE_ROW || rc == ffi::SQLITE_DONE {
             return Ok(());

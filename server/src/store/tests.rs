@@ -237,6 +237,24 @@ async fn batched_imports_and_paged_exports_keep_every_row_in_order() {
     }
     tx.commit().await.unwrap();
     assert!(ids.windows(2).all(|w| w[0] < w[1]), "ids follow the file");
+    // The import gives its ids itself: the tables' sequences stand at its
+    // last ones, so no later insert (a job's, by AUTOINCREMENT) reuses them.
+    let sequences: Vec<(String, i64)> = sqlx::query_as("SELECT name, seq FROM sqlite_sequence ORDER BY name")
+        .fetch_all(&store.read)
+        .await
+        .unwrap();
+    let last_primitive: i64 = sqlx::query_scalar("SELECT max(id) FROM primitives")
+        .fetch_one(&store.read)
+        .await
+        .unwrap();
+    assert_eq!(
+        sequences,
+        vec![
+            ("maneuvers".to_string(), ids[ids.len() - 1]),
+            ("primitives".to_string(), last_primitive)
+        ]
+    );
+    assert_eq!(last_primitive, 2 * 700, "primitive ids follow one another");
     let all = store.load_all().await.unwrap();
     assert_eq!(all.iter().map(|m| m.id).collect::<Vec<_>>(), ids);
     for (m, want) in all.iter().zip(&lib.maneuvers) {
