@@ -9,7 +9,7 @@ use super::chunks::{ChannelReader, Piece};
 use super::input::check_imported;
 use super::{App, AppError, AppResult, ImportSummary};
 use crate::index::IndexedManeuver;
-use crate::store::ImportBatch;
+use crate::store::{ImportBatch, ImportTx};
 use bytes::Bytes;
 use futures::{Stream, StreamExt};
 use std::sync::Arc;
@@ -22,6 +22,17 @@ const CHUNKS_IN_FLIGHT: usize = 8;
 const BATCH_MANEUVERS: usize = 1024;
 /// Batches waiting for the store.
 const BATCHES_IN_FLIGHT: usize = 2;
+
+/// An import read whole and written, not yet committed.
+struct Written {
+    import: ImportTx,
+    /// What the index takes once the commit succeeded.
+    stored: Vec<IndexedManeuver>,
+    summary: ImportSummary,
+    replace: bool,
+    started: std::time::Instant,
+    written_s: f64,
+}
 
 /// How the body's stream ended, from the pump's side.
 enum Pumped {
@@ -41,15 +52,38 @@ impl App {
     where
         S: Stream<Item = AppResult<Bytes>> + Send + Unpin + 'static,
     {
-        let _writes = self.library_writes.lock().await;
+        let writes = Arc::clone(&self.library_writes).lock_owned().await;
         let mut ending = EndImportIfDropped(Some(Arc::clone(self)));
-        let imported = self.import_stream_locked(body, replace).await;
-        self.store.end_import().await?;
+        let written = match self.write_streamed(body, replace).await {
+            Ok(written) => written,
+            Err(e) => {
+                self.store.end_import().await?;
+                ending.0 = None;
+                return Err(e);
+            }
+        };
+        // The file is whole and written: from here the import lands even if
+        // its request is dropped (a timeout, a client gone), so the store
+        // and the index never disagree. Its task holds the library's writes
+        // until the import's settings are put back.
         ending.0 = None;
-        imported
+        let app = Arc::clone(self);
+        let finishing = tokio::spawn(async move {
+            let finished = app.commit_streamed(written).await;
+            let ended = app.store.end_import().await;
+            drop(writes);
+            let summary = finished?;
+            ended?;
+            Ok(summary)
+        });
+        finishing
+            .await
+            .map_err(|e| AppError::Internal(format!("import commit: {e}")))?
     }
 
-    async fn import_stream_locked<S>(self: &Arc<Self>, body: S, replace: bool) -> AppResult<ImportSummary>
+    /// The body read, checked and written into the import's transaction:
+    /// what is left is its commit.
+    async fn write_streamed<S>(self: &Arc<Self>, body: S, replace: bool) -> AppResult<Written>
     where
         S: Stream<Item = AppResult<Bytes>> + Send + Unpin + 'static,
     {
@@ -98,13 +132,32 @@ impl App {
             return Err(AppError::Internal("the import stopped reading its body".into()));
         }
         parsed?;
-        let written_s = started.elapsed().as_secs_f64();
         let summary = ImportSummary {
             maneuvers: stored.len() as u64,
             primitives: stored.iter().map(|m| m.actions.len() as u64).sum(),
             duplicates,
             maneuver_ids: ids,
         };
+        Ok(Written {
+            import,
+            stored,
+            summary,
+            replace,
+            started,
+            written_s: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Commits a written import and puts its maneuvers into the index.
+    async fn commit_streamed(self: &Arc<Self>, written: Written) -> AppResult<ImportSummary> {
+        let Written {
+            import,
+            stored,
+            summary,
+            replace,
+            started,
+            written_s,
+        } = written;
         // The index's new segments are built (CPU work, on the blocking
         // pool) while the commit runs, and go live only once it succeeded.
         let (commit_done, committed) = tokio::sync::oneshot::channel::<bool>();
@@ -156,8 +209,9 @@ impl App {
     }
 }
 
-/// An import's request dropped before it ended (its client gone, its
-/// timeout): the write connection's import settings (no foreign keys, no
+/// An import's request dropped before its file was whole and written (its
+/// client gone, its timeout; after that the import finishes on its own):
+/// the write connection's import settings (no foreign keys, no
 /// checkpoints, the big page cache) are put back by a task of their own,
 /// which waits for the library's writes like any import.
 struct EndImportIfDropped(Option<Arc<App>>);
@@ -270,6 +324,81 @@ mod tests {
     use crate::metrics::Metrics;
     use crate::store::Store;
     use std::time::Duration;
+
+    /// A stream of `file` in small chunks that says, on `consumed`, when it
+    /// has been read to its end.
+    fn signalling_body(
+        file: Vec<u8>,
+        consumed: tokio::sync::oneshot::Sender<()>,
+    ) -> impl Stream<Item = AppResult<Bytes>> + Send + Unpin + 'static {
+        let chunks: Vec<AppResult<Bytes>> = file.chunks(4096).map(|c| Ok(Bytes::copy_from_slice(c))).collect();
+        let mut consumed = Some(consumed);
+        let end = futures::stream::poll_fn(move |_| {
+            if let Some(tx) = consumed.take() {
+                let _ = tx.send(());
+            }
+            std::task::Poll::Ready(None)
+        });
+        Box::pin(futures::stream::iter(chunks).chain(end))
+    }
+
+    /// An import whose request is dropped at any point after its body was
+    /// read (a timeout, a client gone) lands whole or not at all, and the
+    /// index holds exactly what the store holds: once the file is written,
+    /// the commit and the index's update finish in a task of their own.
+    #[tokio::test]
+    async fn an_import_dropped_after_its_body_leaves_the_store_and_the_index_agreeing() {
+        let dir = tempfile::tempdir().unwrap();
+        let url = format!("sqlite://{}", dir.path().join("swoop.db").display());
+        let store = Store::open(&url).await.unwrap();
+        let app = App::new(
+            store.clone(),
+            Arc::new(Metrics::new()),
+            Authority::open(),
+            Limits::default(),
+        )
+        .await
+        .unwrap();
+        let families = swoop_core::synth::turn_families(&swoop_core::vehicle::Vehicle::default()).unwrap();
+        // Another file each time: a file already stored would be all duplicates.
+        let file = |seed: u64| {
+            let spec = swoop_core::synth::SynthSpec {
+                maneuvers: 600,
+                distribution: swoop_core::synth::Distribution::Clustered,
+                seed,
+                actions_per_maneuver: None,
+                closure: swoop_core::library::Closure::default(),
+            };
+            let maneuvers: Vec<_> = swoop_core::synth::Synth::new(spec, &families).unwrap().collect();
+            swoop_core::library::Library { maneuvers }.to_json().into_bytes()
+        };
+        for half_ms in 0..40u64 {
+            let before = store.stats().await.unwrap().maneuvers;
+            let (consumed_tx, consumed_rx) = tokio::sync::oneshot::channel();
+            let import = app.import_stream(signalling_body(file(half_ms), consumed_tx), false);
+            tokio::select! {
+                done = import => {
+                    done.unwrap();
+                }
+                _ = async {
+                    consumed_rx.await.unwrap();
+                    tokio::time::sleep(Duration::from_micros(500 * half_ms)).await;
+                } => {}
+            }
+            // Whatever still runs for the import holds the library's writes.
+            drop(app.library_writes.lock().await);
+            let after = store.stats().await.unwrap().maneuvers;
+            assert!(
+                after == before || after == before + 600,
+                "{before} -> {after} at {half_ms}"
+            );
+            assert_eq!(
+                app.index.maneuver_count() as u64,
+                after,
+                "the index and the store after a drop {half_ms} half-ms after the body's end"
+            );
+        }
+    }
 
     /// An import whose request is dropped midway (a client gone, a timeout)
     /// leaves no import setting on the write connection: the library's

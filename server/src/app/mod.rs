@@ -34,8 +34,9 @@ pub struct App {
     /// The hot-path index; readers never lock (see `index`).
     pub index: StateIndex,
     /// Held by whoever writes maneuvers, from the store write through the
-    /// index update, so the index sees writes in the store's order.
-    pub library_writes: Mutex<()>,
+    /// index update, so the index sees writes in the store's order (an
+    /// import's commit holds it in a task of its own: `import`).
+    pub library_writes: Arc<Mutex<()>>,
     pub metrics: Arc<Metrics>,
     /// Bumped whenever any job changes, so watchers re-read it.
     pub job_changes: watch::Sender<u64>,
@@ -107,7 +108,7 @@ impl App {
             saturation,
             store,
             index,
-            library_writes: Mutex::new(()),
+            library_writes: Arc::new(Mutex::new(())),
             metrics,
             job_changes: watch::channel(0).0,
             vehicle: Vehicle::fpv250(),
