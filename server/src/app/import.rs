@@ -325,6 +325,21 @@ mod tests {
     use crate::store::Store;
     use std::time::Duration;
 
+    /// An app over a fresh store in `dir`, open to everyone.
+    async fn fresh_app(dir: &tempfile::TempDir) -> (Store, Arc<App>) {
+        let url = format!("sqlite://{}", dir.path().join("swoop.db").display());
+        let store = Store::open(&url).await.unwrap();
+        let app = App::new(
+            store.clone(),
+            Arc::new(Metrics::new()),
+            Authority::open(),
+            Limits::default(),
+        )
+        .await
+        .unwrap();
+        (store, app)
+    }
+
     /// A stream of `file` in small chunks that says, on `consumed`, when it
     /// has been read to its end.
     fn signalling_body(
@@ -349,16 +364,7 @@ mod tests {
     #[tokio::test]
     async fn an_import_dropped_after_its_body_leaves_the_store_and_the_index_agreeing() {
         let dir = tempfile::tempdir().unwrap();
-        let url = format!("sqlite://{}", dir.path().join("swoop.db").display());
-        let store = Store::open(&url).await.unwrap();
-        let app = App::new(
-            store.clone(),
-            Arc::new(Metrics::new()),
-            Authority::open(),
-            Limits::default(),
-        )
-        .await
-        .unwrap();
+        let (store, app) = fresh_app(&dir).await;
         let families = swoop_core::synth::turn_families(&swoop_core::vehicle::Vehicle::default()).unwrap();
         // Another file each time: a file already stored would be all duplicates.
         let file = |seed: u64| {
@@ -406,16 +412,7 @@ mod tests {
     #[tokio::test]
     async fn a_dropped_import_puts_the_write_connections_settings_back() {
         let dir = tempfile::tempdir().unwrap();
-        let url = format!("sqlite://{}", dir.path().join("swoop.db").display());
-        let store = Store::open(&url).await.unwrap();
-        let app = App::new(
-            store.clone(),
-            Arc::new(Metrics::new()),
-            Authority::open(),
-            Limits::default(),
-        )
-        .await
-        .unwrap();
+        let (store, app) = fresh_app(&dir).await;
         // The start of a file, then a body that never goes on.
         let head = futures::stream::iter([Ok(Bytes::from_static(
             b"{\"format\": \"swoop-library\", \"maneuvers\": [",
