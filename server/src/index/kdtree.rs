@@ -577,7 +577,8 @@ impl KdTree {
     /// Best-first search over the points under the nodes `starts` (`[0]`,
     /// the root, for all; disjoint subtrees, or a point is visited twice):
     /// calls `visit(position)` for each point whose bound does not exceed the
-    /// current best distance, nodes in increasing order of their bounds, and
+    /// current best distance, nodes (and a leaf's points, when the bound
+    /// has SIMD lanes) in increasing order of their bounds, and
     /// stops once no remaining node can hold a point at or below it. `visit`
     /// returns the new best distance (that of the nearest point the caller
     /// has found so far). Points exactly at the best distance are visited,
@@ -623,12 +624,23 @@ impl KdTree {
                 if !any_within(runs_m, limit) {
                     continue;
                 }
-                for (position, &d) in positions.zip(runs_m) {
-                    if d > limit {
-                        continue;
+                // Nearest bound first: the first visits lower the best
+                // distance, so fewer of the others need a visit at all.
+                let mut passing = [(0.0f32, 0u32); LEAF_SIZE];
+                let mut count = 0;
+                for (j, &d) in runs_m.iter().enumerate() {
+                    if d <= limit {
+                        passing[count] = (d, j as u32);
+                        count += 1;
                     }
-                    best_m = visit(position);
+                }
+                while let Some(k) = nearest_of(&passing[..count]) {
+                    let (_, j) = passing[k];
+                    count -= 1;
+                    passing[k] = passing[count];
+                    best_m = visit(positions.start + j as usize);
                     limit = lanes.limit(best_m);
+                    count = retain_within(&mut passing[..count], limit);
                 }
                 continue;
             }
@@ -641,6 +653,25 @@ impl KdTree {
             }
         }
     }
+}
+
+/// Where the smallest of `passing`'s (bound, leaf index) pairs is.
+fn nearest_of(passing: &[(f32, u32)]) -> Option<usize> {
+    let before = |a: (f32, u32), b: (f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).is_lt();
+    (0..passing.len()).reduce(|best, k| if before(passing[k], passing[best]) { k } else { best })
+}
+
+/// Moves the pairs whose bound is within `limit` to the front of `passing`
+/// (in any order); how many there are.
+fn retain_within(passing: &mut [(f32, u32)], limit: f32) -> usize {
+    let mut kept = 0;
+    for k in 0..passing.len() {
+        if passing[k].0 <= limit {
+            passing[kept] = passing[k];
+            kept += 1;
+        }
+    }
+    kept
 }
 
 /// A node waiting in the best-first queue, smallest bound first.
@@ -986,6 +1017,22 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_leafs_visits_go_nearest_bound_first_and_keep_ties_with_the_best() {
+        let mut passing = [(0.5, 3), (0.25, 9), (0.25, 2), (1.0, 0), (0.75, 5)];
+        assert_eq!(
+            nearest_of(&passing),
+            Some(2),
+            "the smaller bound, then the earlier point"
+        );
+        assert_eq!(nearest_of(&[]), None);
+        let kept = retain_within(&mut passing, 0.5);
+        let mut within = passing[..kept].to_vec();
+        within.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        assert_eq!(within, [(0.25, 2), (0.25, 9), (0.5, 3)], "a bound at the limit stays");
+        assert_eq!(retain_within(&mut passing[..kept], f32::NEG_INFINITY), 0);
     }
 
     #[test]
