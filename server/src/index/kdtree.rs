@@ -12,11 +12,13 @@
 //! (`confident`) finds a region's likely winners in one leaf and can rule
 //! the rest of the region out by its lower Q bound.
 //!
-//! A leaf's features are held as 8-bit codes against its box, one block of
-//! columns per leaf (12 bytes a point), and its point bounds are computed a
-//! point per SIMD lane, in f32, from one contiguous read
-//! ([`KdTree::leaf_runs_m`]): a lookup's time goes to loading points more
-//! than to their arithmetic. Each leaf records how far its codes may read
+//! A leaf's features are held as 8-bit codes against its box (12 bytes a
+//! point), its points ordered into blocks of [`BLOCK_SIZE`] by further
+//! median splits, each block's codes a block of columns with the block's
+//! box beside them. A leaf's point bounds are computed a point per SIMD
+//! lane, in f32 ([`KdTree::leaf_runs_m`]), after one pass over its blocks'
+//! boxes rules out the blocks that cannot hold a point within the caller's
+//! limit: most of a leaf opened by a nearest-state search has none. Each leaf records how far its codes may read
 //! from the f64 features (its spread, measured at the build) and every
 //! bound on them takes that off. Boxes are f32 rounded outward, so they
 //! hold the f64 features; bounds computed in f32 charge their rounding
@@ -55,6 +57,17 @@ pub(crate) const FEATURES: usize = DIM - 1;
 /// contiguous block, a node's a scattered read and a heap entry, so leaves
 /// are large (BENCHMARKS.md, "Scale", 2026-12-22 session 11).
 pub(crate) const LEAF_SIZE: usize = 128;
+
+/// Points per block of a leaf. A leaf's points are ordered into blocks by
+/// further median splits and each block keeps its box (as codes): a leaf's
+/// pass bounds its blocks first, eight to a SIMD pass, and reads only the
+/// points of blocks that bound does not rule out (BENCHMARKS.md, "Scale",
+/// 2026-12-25 session 14).
+pub(crate) const BLOCK_SIZE: usize = 16;
+/// Blocks of a full leaf.
+const LEAF_BLOCKS: usize = LEAF_SIZE.div_ceil(BLOCK_SIZE);
+/// A leaf's block boxes: the lowest and the highest code of each feature per block.
+const LEAF_BOXES_BYTES: usize = 2 * FEATURES * LEAF_BLOCKS;
 
 /// A node of at most this many points (and more than a leaf) splits off
 /// its `1 / Q_SPLIT_SHARE` highest-Q points — one leaf — before its
@@ -274,26 +287,9 @@ impl LeafCode {
     }
 }
 
-/// The runs' distances from `q` to the points of one leaf's codes (`out.len()` of them).
-fn runs_m(codes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { runs_m_avx2(codes, leaf, q, out) };
-    }
-    runs_m_lanes(codes, leaf, q, out);
-}
-
-/// [`runs_m`] compiled for AVX2: eight lanes where the baseline has four.
-/// The same operations in the same order (no fused multiply-adds), so the
-/// same results.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn runs_m_avx2(codes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f32]) {
-    runs_m_lanes(codes, leaf, q, out);
-}
-
-/// [`runs_m`] written so the compiler gives each point a SIMD lane.
+/// The runs' distances from `q` to the points of one block's codes
+/// (`out.len()` of them), written so the compiler gives each point a SIMD
+/// lane; no fused multiply-adds, so every build gives the same results.
 #[inline(always)]
 fn runs_m_lanes(codes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f32]) {
     let len = out.len();
@@ -315,6 +311,129 @@ fn runs_m_lanes(codes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f
     for o in out.iter_mut() {
         *o = *o * (1.0 / GROUPS as f32) - leaf.correction_m;
     }
+}
+
+/// `x` if positive, else 0: what a box's gap adds on one side (a select,
+/// which vectorises where `f32::max` and its NaN rule may not).
+#[inline(always)]
+fn positive(x: f32) -> f32 {
+    if x > 0.0 {
+        x
+    } else {
+        0.0
+    }
+}
+
+/// Lower bounds of [`runs_m_lanes`] over each block of a leaf, from the
+/// blocks' boxes as codes (`lo` and `hi`, each feature a column of one code
+/// per block, [`LEAF_BLOCKS`] of them, the lanes past a short leaf's blocks
+/// unused): the same operations in the same order on a gap no larger than
+/// any of the block's differences, so never above any of its points' values
+/// (every f32 operation here is monotone).
+#[inline(always)]
+fn boxes_full(
+    lo: &[u8; FEATURES * LEAF_BLOCKS],
+    hi: &[u8; FEATURES * LEAF_BLOCKS],
+    leaf: &LeafCode,
+    q: &[f32; FEATURES],
+    out: &mut [f32; LEAF_BLOCKS],
+) {
+    let mut total = [0.0f32; LEAF_BLOCKS];
+    for g in 0..GROUPS {
+        let k = 3 * g;
+        let gap = |c: usize, j: usize| {
+            let (l, h) = (lo[(k + c) * LEAF_BLOCKS + j], hi[(k + c) * LEAF_BLOCKS + j]);
+            // At most one of the two is positive: codes read in increasing order.
+            let (below, above) = (leaf.value(k + c, l) - q[k + c], q[k + c] - leaf.value(k + c, h));
+            positive(below) + positive(above)
+        };
+        for (j, t) in total.iter_mut().enumerate() {
+            let (dx, dy, dz) = (gap(0, j), gap(1, j), gap(2, j));
+            *t += (dx * dx + dy * dy + dz * dz).sqrt();
+        }
+    }
+    for (o, t) in out.iter_mut().zip(total) {
+        *o = t * (1.0 / GROUPS as f32) - leaf.correction_m;
+    }
+}
+
+/// [`runs_m_lanes`] of a whole block, in loops of a fixed length.
+#[inline(always)]
+fn runs_block(codes: &[u8; FEATURES * BLOCK_SIZE], leaf: &LeafCode, q: &[f32; FEATURES], out: &mut [f32; BLOCK_SIZE]) {
+    let mut total = [0.0f32; BLOCK_SIZE];
+    for g in 0..GROUPS {
+        let k = 3 * g;
+        let col = |c: usize| -> [f32; BLOCK_SIZE] {
+            let codes: &[u8; BLOCK_SIZE] = codes[(k + c) * BLOCK_SIZE..][..BLOCK_SIZE]
+                .try_into()
+                .expect("a column");
+            let (base, step, q) = (leaf.base[k + c], leaf.step[k + c], q[k + c]);
+            codes.map(|x| base + f32::from(x) * step - q)
+        };
+        let (xs, ys, zs) = (col(0), col(1), col(2));
+        for j in 0..BLOCK_SIZE {
+            let (dx, dy, dz) = (xs[j], ys[j], zs[j]);
+            total[j] += (dx * dx + dy * dy + dz * dz).sqrt();
+        }
+    }
+    for (o, t) in out.iter_mut().zip(total) {
+        *o = t * (1.0 / GROUPS as f32) - leaf.correction_m;
+    }
+}
+
+/// The positions `b · BLOCK_SIZE ..` of block `b` in a leaf of `len` points.
+fn block_range(b: usize, len: usize) -> std::ops::Range<usize> {
+    b * BLOCK_SIZE..((b + 1) * BLOCK_SIZE).min(len)
+}
+
+/// [`runs_m_lanes`] of each point of a leaf (`codes`, block after block) whose
+/// block's bound (from `boxes`) is within `limit`, and +∞ for the points of
+/// the other blocks: each of those is above `limit` too.
+#[inline(always)]
+fn leaf_lanes(codes: &[u8], boxes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], limit: f32, out: &mut [f32]) {
+    let len = out.len();
+    let mut bounds = [0.0f32; LEAF_BLOCKS];
+    // Loops of a length known here (every leaf has room for a whole leaf's
+    // block boxes, whole blocks are whole), so none has a remainder.
+    let (lo, hi) = boxes.split_at(FEATURES * LEAF_BLOCKS);
+    let lanes_of = |codes| <&[u8; FEATURES * LEAF_BLOCKS]>::try_from(codes).expect("a leaf's block boxes");
+    boxes_full(lanes_of(lo), lanes_of(hi), leaf, q, &mut bounds);
+    let whole = len / BLOCK_SIZE;
+    let (whole_codes, rest_codes) = codes.split_at(FEATURES * BLOCK_SIZE * whole);
+    let (whole_out, rest_out) = out.split_at_mut(BLOCK_SIZE * whole);
+    let blocks_codes = whole_codes.chunks_exact(FEATURES * BLOCK_SIZE);
+    for ((block, lanes), &bound) in blocks_codes.zip(whole_out.chunks_exact_mut(BLOCK_SIZE)).zip(&bounds) {
+        let lanes: &mut [f32; BLOCK_SIZE] = lanes.try_into().expect("a whole block");
+        if bound > limit {
+            *lanes = [f32::INFINITY; BLOCK_SIZE];
+        } else {
+            runs_block(block.try_into().expect("a whole block"), leaf, q, lanes);
+        }
+    }
+    if !rest_out.is_empty() {
+        if bounds[whole] > limit {
+            rest_out.fill(f32::INFINITY);
+        } else {
+            runs_m_lanes(rest_codes, leaf, q, rest_out);
+        }
+    }
+}
+
+/// [`leaf_lanes`] with the widest SIMD the CPU has.
+fn leaf_runs(codes: &[u8], boxes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], limit: f32, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { leaf_lanes_avx2(codes, boxes, leaf, q, limit, out) };
+    }
+    leaf_lanes(codes, boxes, leaf, q, limit, out);
+}
+
+/// [`leaf_lanes`] compiled for AVX2 (the same operations, so the same results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn leaf_lanes_avx2(codes: &[u8], boxes: &[u8], leaf: &LeafCode, q: &[f32; FEATURES], limit: f32, out: &mut [f32]) {
+    leaf_lanes(codes, boxes, leaf, q, limit, out);
 }
 
 /// `x` rounded to an f32 no greater (`down`) or no smaller than it.
@@ -345,12 +464,19 @@ fn next_f32(r: f32, up: bool) -> f32 {
 pub(crate) struct KdTree {
     /// Entry speeds in tree order: each node's points are contiguous.
     u_mps: Vec<f64>,
-    /// The features as 8-bit codes, a block per leaf: the leaf over
-    /// positions `start..start + len` holds feature k of position
-    /// `start + j` at `FEATURES * start + k * len + j`.
+    /// The features as 8-bit codes, column after column per block of a
+    /// leaf: the block over positions `start..start + len` holds feature k
+    /// of position `start + j` at `FEATURES * start + k * len + j`.
     codes: Vec<u8>,
     /// Per node, how its codes read (leaves only; default for the rest).
     leaf_codes: Vec<LeafCode>,
+    /// Per leaf, its blocks' boxes in its codes, room for [`LEAF_BLOCKS`]
+    /// whatever its size: for the leaf in slot `s`, the lowest code of
+    /// feature k in block j at `2 · FEATURES · LEAF_BLOCKS · s + k ·
+    /// LEAF_BLOCKS + j`, the highest `FEATURES · LEAF_BLOCKS` after.
+    block_boxes: Vec<u8>,
+    /// Per node, its slot in `block_boxes` (leaves only).
+    box_slot: Vec<u32>,
     radii_m: Vec<f64>,
     /// `nodes[0]` is the root (when there are points).
     nodes: Vec<Node>,
@@ -409,17 +535,37 @@ impl KdTree {
         }
         let mut codes = vec![0u8; FEATURES * items.len()];
         let mut leaf_codes = vec![LeafCode::default(); nodes.len()];
-        for (node, leaf) in nodes.iter().zip(leaf_codes.iter_mut()).filter(|(n, _)| n.is_leaf()) {
+        let mut box_slot = vec![0u32; nodes.len()];
+        let mut block_boxes = Vec::new();
+        for ((node, leaf), slot) in nodes
+            .iter()
+            .zip(leaf_codes.iter_mut())
+            .zip(box_slot.iter_mut())
+            .filter(|((n, _), _)| n.is_leaf())
+        {
             let (start, len) = (node.start as usize, (node.end - node.start) as usize);
-            let block = &mut codes[FEATURES * start..FEATURES * (start + len)];
             *leaf = LeafCode::for_box(&node.lo, &node.hi);
+            let blocks = len.div_ceil(BLOCK_SIZE);
+            *slot = (block_boxes.len() / LEAF_BOXES_BYTES) as u32;
+            let boxes_at = block_boxes.len();
+            block_boxes.resize(boxes_at + LEAF_BOXES_BYTES, 0);
+            let (lows, highs) = block_boxes[boxes_at..].split_at_mut(FEATURES * LEAF_BLOCKS);
             let mut spread_m: f64 = 0.0;
-            for (j, item) in items[start..start + len].iter().enumerate() {
+            for b in 0..blocks {
+                let range = block_range(b, len);
+                let (at, block_len) = (start + range.start, range.len());
+                let block = &mut codes[FEATURES * at..FEATURES * (at + block_len)];
                 for k in 0..FEATURES {
-                    let x = item.placed.point[k + 1];
-                    let c = leaf.code(k, x);
-                    block[k * len + j] = c;
-                    spread_m = spread_m.max((x - f64::from(leaf.value(k, c))).abs());
+                    let (mut low, mut high) = (u8::MAX, u8::MIN);
+                    for (j, item) in items[at..at + block_len].iter().enumerate() {
+                        let x = item.placed.point[k + 1];
+                        let c = leaf.code(k, x);
+                        block[k * block_len + j] = c;
+                        (low, high) = (low.min(c), high.max(c));
+                        spread_m = spread_m.max((x - f64::from(leaf.value(k, c))).abs());
+                    }
+                    lows[k * LEAF_BLOCKS + b] = low;
+                    highs[k * LEAF_BLOCKS + b] = high;
                 }
             }
             leaf.spread_m = spread_m;
@@ -429,6 +575,8 @@ impl KdTree {
             u_mps: items.iter().map(|i| i.placed.point[0]).collect(),
             codes,
             leaf_codes,
+            block_boxes,
+            box_slot,
             radii_m: items.iter().map(|i| i.placed.radius_m).collect(),
             nodes,
             parents,
@@ -452,26 +600,39 @@ impl KdTree {
         let node = self.leaf_of[position] as usize;
         let (leaf, code) = (&self.nodes[node], &self.leaf_codes[node]);
         let (start, len) = (leaf.start as usize, (leaf.end - leaf.start) as usize);
-        let block = &self.codes[FEATURES * start..FEATURES * (start + len)];
-        let features = std::array::from_fn(|k| f64::from(code.value(k, block[k * len + position - start])));
+        let range = block_range((position - start) / BLOCK_SIZE, len);
+        let (at, block_len) = (start + range.start, range.len());
+        let block = &self.codes[FEATURES * at..FEATURES * (at + block_len)];
+        let features = std::array::from_fn(|k| f64::from(code.value(k, block[k * block_len + position - at])));
         (features, code.spread_m)
     }
 
     /// A lower bound of the runs' distance (`centroid::group_distance_m`)
     /// from `query` to each point of the leaf `node`, from its codes and
     /// in f32, into `out[..len]`; returns the leaf's positions. At most
-    /// [`LaneQuery::slack_m`] above the f64 distance of the f64 features.
+    /// [`LaneQuery::slack_m`] above the f64 distance of the f64 features,
+    /// or +∞ for points of a block whose box is above `limit` (a lane
+    /// limit, [`LaneQuery::limit`]): those points are above it too.
     pub fn leaf_runs_m<'o>(
         &self,
         node: u32,
         query: &LaneQuery,
+        limit: f32,
         out: &'o mut LeafLanes,
     ) -> (std::ops::Range<usize>, &'o [f32]) {
         let n = &self.nodes[node as usize];
         let (start, len) = (n.start as usize, (n.end - n.start) as usize);
         let codes = &self.codes[FEATURES * start..FEATURES * (start + len)];
+        let boxes = self.leaf_boxes(node);
         let out = &mut out[..len];
-        runs_m(codes, &self.leaf_codes[node as usize], &query.features, out);
+        leaf_runs(
+            codes,
+            boxes,
+            &self.leaf_codes[node as usize],
+            &query.features,
+            limit,
+            out,
+        );
         (start..start + len, out)
     }
 
@@ -483,10 +644,18 @@ impl KdTree {
             return;
         }
         prefetch(&self.leaf_codes[node as usize] as *const LeafCode as *const u8);
-        let codes = &self.codes[FEATURES * n.start as usize..FEATURES * n.end as usize];
-        for line in codes.chunks(64) {
+        for line in self.leaf_boxes(node).chunks(64) {
             prefetch(line.as_ptr());
         }
+        for line in self.codes[FEATURES * n.start as usize..FEATURES * n.end as usize].chunks(64) {
+            prefetch(line.as_ptr());
+        }
+    }
+
+    /// The block boxes of the leaf `node` (see `block_boxes`).
+    fn leaf_boxes(&self, node: u32) -> &[u8] {
+        let at = LEAF_BOXES_BYTES * self.box_slot[node as usize] as usize;
+        &self.block_boxes[at..at + LEAF_BOXES_BYTES]
     }
 
     pub fn node_count(&self) -> usize {
@@ -619,8 +788,8 @@ impl KdTree {
             }
             if let Some(lanes) = bound.lanes() {
                 let mut out = [0.0; LEAF_SIZE];
-                let (positions, runs_m) = self.leaf_runs_m(node_index, lanes, &mut out);
                 let mut limit = lanes.limit(best_m);
+                let (positions, runs_m) = self.leaf_runs_m(node_index, lanes, limit, &mut out);
                 if !any_within(runs_m, limit) {
                     continue;
                 }
@@ -810,8 +979,25 @@ fn build_node(
             [l, r]
         };
         nodes[index as usize - base].children = children;
+    } else {
+        order_blocks(items);
     }
     index
+}
+
+/// Orders a leaf's items into its blocks by median splits on the widest
+/// feature, at whole blocks, so that each block's box is small.
+fn order_blocks(items: &mut [Item]) {
+    if items.len() <= BLOCK_SIZE {
+        return;
+    }
+    let (lo, hi, _) = extent(items);
+    let dim = widest(&lo, &hi);
+    let mid = items.len().div_ceil(BLOCK_SIZE) / 2 * BLOCK_SIZE;
+    items.select_nth_unstable_by(mid, |a, b| a.placed.point[dim].total_cmp(&b.placed.point[dim]));
+    let (left, right) = items.split_at_mut(mid);
+    order_blocks(left);
+    order_blocks(right);
 }
 
 #[cfg(test)]
@@ -967,6 +1153,78 @@ mod tests {
     }
 
     #[test]
+    fn a_leaf_pass_under_a_limit_skips_only_blocks_of_points_above_it() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let pts = random_points(&mut rng, 5000);
+        let (tree, _) = KdTree::build(pts.clone());
+        let (mut skipped, mut kept) = (0, 0);
+        for _ in 0..40 {
+            let base = pts[rng.random_range(0..pts.len())].point;
+            let q: Features = std::array::from_fn(|k| base[k + 1] + rng.random_range(-0.3..=0.3));
+            let lanes = LaneQuery::new(&q, 0.0, 3.0);
+            for leaf in (0..tree.node_count() as u32).filter(|&n| tree.children(n).is_none()) {
+                let (mut all, mut limited) = ([0.0; LEAF_SIZE], [0.0; LEAF_SIZE]);
+                let (_, full) = tree.leaf_runs_m(leaf, &lanes, f32::INFINITY, &mut all);
+                // A limit among the leaf's lowest values, as a nearest-state
+                // search's is: a few blocks pass, most do not.
+                let mut sorted = full.to_vec();
+                sorted.sort_by(f32::total_cmp);
+                let limit = sorted[rng.random_range(0..sorted.len().div_ceil(8))];
+                let (_, under) = tree.leaf_runs_m(leaf, &lanes, limit, &mut limited);
+                for (&d, &u) in full.iter().zip(under) {
+                    if u == f32::INFINITY && d != f32::INFINITY {
+                        assert!(d > limit, "a point at {d} skipped under the limit {limit}");
+                        skipped += 1;
+                    } else {
+                        assert_eq!(u.to_bits(), d.to_bits(), "a point not skipped reads as without a limit");
+                        kept += 1;
+                    }
+                }
+            }
+        }
+        // Both happen (on these wide random boxes, skips are the rarer).
+        assert!(skipped > 0 && kept > 0, "skipped {skipped}, kept {kept}");
+    }
+
+    #[test]
+    fn each_block_box_of_a_leaf_holds_its_points_as_their_codes_read() {
+        let mut rng = ChaCha8Rng::seed_from_u64(18);
+        let (tree, _) = KdTree::build(random_points(&mut rng, 3000));
+        let (mut narrower, mut split) = (0, 0);
+        for leaf in (0..tree.node_count() as u32).filter(|&n| tree.children(n).is_none()) {
+            let positions = tree.positions(leaf);
+            let boxes = tree.leaf_boxes(leaf);
+            let code = &tree.leaf_codes[leaf as usize];
+            for b in 0..positions.len().div_ceil(BLOCK_SIZE) {
+                let range = block_range(b, positions.len());
+                for position in range.map(|j| positions.start + j) {
+                    let (features, _) = tree.features(position);
+                    for (k, &feature) in features.iter().enumerate() {
+                        let at = k * LEAF_BLOCKS + b;
+                        let (lo, hi) = (boxes[at], boxes[FEATURES * LEAF_BLOCKS + at]);
+                        let (lo, hi) = (f64::from(code.value(k, lo)), f64::from(code.value(k, hi)));
+                        assert!(
+                            (lo..=hi).contains(&feature),
+                            "block {b} of leaf {leaf} holds its points"
+                        );
+                    }
+                }
+                // The median splits inside the leaf narrow its blocks.
+                let mut widths = (0..FEATURES)
+                    .map(|k| boxes[FEATURES * LEAF_BLOCKS + k * LEAF_BLOCKS + b] - boxes[k * LEAF_BLOCKS + b]);
+                if positions.len() > BLOCK_SIZE {
+                    split += 1;
+                    narrower += usize::from(widths.any(|w| w < 128));
+                }
+            }
+        }
+        assert!(
+            narrower * 10 > split * 9,
+            "{narrower} of {split} blocks narrower than their leaf"
+        );
+    }
+
+    #[test]
     fn a_leafs_coded_distances_are_lower_bounds_within_their_slack_and_correction() {
         use super::super::centroid::group_distance_m;
         let mut rng = ChaCha8Rng::seed_from_u64(16);
@@ -988,7 +1246,7 @@ mod tests {
                 let lanes = LaneQuery::new(&q, 0.0, magnitude_m.max(q.iter().fold(0.0, |m: f64, v| m.max(v.abs()))));
                 for leaf in (0..tree.node_count() as u32).filter(|&n| tree.children(n).is_none()) {
                     let mut out = [0.0; LEAF_SIZE];
-                    let (positions, runs_m) = tree.leaf_runs_m(leaf, &lanes, &mut out);
+                    let (positions, runs_m) = tree.leaf_runs_m(leaf, &lanes, f32::INFINITY, &mut out);
                     let correction_m = f64::from(tree.leaf_codes[leaf as usize].correction_m);
                     for (position, &d) in positions.zip(runs_m) {
                         let exact = group_distance_m(&q, &features_of(&pts[order[position] as usize].point));

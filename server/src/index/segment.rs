@@ -406,8 +406,8 @@ impl Segment {
         // and only theirs are the Q and speed read (the leaf's own Q bound
         // already says some point may win).
         let mut out = [0.0; LEAF_SIZE];
-        let (positions, runs_m) = self.tree.leaf_runs_m(node, lanes, &mut out);
         let limit = lanes.limit(query.closure.epsilon_lambda_m);
+        let (positions, runs_m) = self.tree.leaf_runs_m(node, lanes, limit, &mut out);
         if !any_within(runs_m, limit) {
             return;
         }
