@@ -4,7 +4,8 @@
 # the index built at start and the server's memory with it loaded, and
 # `swoop bench lookup` sequential, closed loop and open loop (5,000/s for
 # 30 s, idle and with a training job running), then the closed loop on a
-# 32-maneuver library for comparison. Prints what BENCHMARKS.md records.
+# 32-maneuver library for comparison. Prints what BENCHMARKS.md records,
+# with the share of the CPU the hypervisor took (steal) during each step.
 #
 #   cargo build --release --workspace --locked --bins && bash bench/scale.sh
 #
@@ -47,16 +48,26 @@ hwm_mib() { awk '/^VmHWM/ {printf "%d", $2 / 1024}' "/proc/$PID/status"; }
 # The server log's first line matching $1, without the text format's colours.
 logged() { sed 's/\x1b\[[0-9;]*m//g' "$WORK/log" | grep -o "$1" | head -1 || true; }
 timed() { local t0; t0=$(date +%s.%N); "$@" >/dev/null; python3 -c "import time; print(f'{time.time() - $t0:.1f} s')"; }
-bench() { "$CLI" bench lookup --server "http://$GRPC" --states "$WORK/library.json" --shuffle --reach-eps 3 --json "$@" |
-  python3 -c 'import json, sys
+# The CPU's total and stolen ticks so far (/proc/stat): on a VM, time the
+# hypervisor gave to others, which no build can win back.
+ticks() { awk '/^cpu / {print $2+$3+$4+$5+$6+$7+$8+$9, $9}' /proc/stat; }
+steal_since() { echo "$1 $(ticks)" | awk '{d = $3 - $1; printf "%.0f %%", (d > 0 ? 100 * ($4 - $2) / d : 0)}'; }
+bench() {
+  local before; before=$(ticks)
+  "$CLI" bench lookup --server "http://$GRPC" --states "$WORK/library.json" --shuffle --reach-eps 3 --json "$@" |
+    python3 -c 'import json, sys
 r = json.load(sys.stdin); l = r["latency_ms"]
 print("%.0f/s, p50 %s ms, p90 %s ms, p99 %s ms, p99.9 %s ms, max %s ms, %s ok, errors %s, %s confident" % (
-    r["achieved_rate_per_s"], l["p50"], l["p90"], l["p99"], l["p999"], l["max"], r["ok"], r["errors"], r["confident"]))'; }
+    r["achieved_rate_per_s"], l["p50"], l["p90"], l["p99"], l["p999"], l["max"], r["ok"], r["errors"], r["confident"]))' |
+    tr -d '\n'
+  echo ", steal $(steal_since "$before")"
+}
 
 echo "== machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u '+%F %H:%M') UTC, commit $(git rev-parse --short HEAD)"
 echo "== synth: $MANEUVERS $DISTRIBUTION maneuvers: $(timed "$CLI" library synth --maneuvers "$MANEUVERS" --distribution "$DISTRIBUTION" --seed 1 --out "$WORK/library.json"), $(du -m "$WORK/library.json" | cut -f1) MB"
 start fresh
-echo "== import (swoop library import, streamed gRPC): $(timed "$CLI" library import --server "http://$GRPC" "$WORK/library.json"); server RSS $(rss_mib) MiB, peak $(hwm_mib) MiB"
+IMPORT_TICKS=$(ticks)
+echo "== import (swoop library import, streamed gRPC): $(timed "$CLI" library import --server "http://$GRPC" "$WORK/library.json"); server RSS $(rss_mib) MiB, peak $(hwm_mib) MiB, steal $(steal_since "$IMPORT_TICKS")"
 logged 'library imported[^"]*'
 # The import leaves its R*Tree rows and its WAL's checkpoint to the background:
 # wait for both (the fill ends with a checkpoint of its own) before the export.
