@@ -18,7 +18,8 @@
 //! box beside them. A leaf's point bounds are computed a point per SIMD
 //! lane, in f32 ([`KdTree::leaf_runs_m`]), after one pass over its blocks'
 //! boxes rules out the blocks that cannot hold a point within the caller's
-//! limit: most of a leaf opened by a nearest-state search has none. Each leaf records how far its codes may read
+//! limit (most blocks of the leaves a nearest-state search opens hold
+//! none). Each leaf records how far its codes may read
 //! from the f64 features (its spread, measured at the build) and every
 //! bound on them takes that off. Boxes are f32 rounded outward, so they
 //! hold the f64 features; bounds computed in f32 charge their rounding
